@@ -1,0 +1,1 @@
+"""SegMap segments in the runtime: segmappy I/O, voxel preprocessing, eigenvalue descriptors."""
