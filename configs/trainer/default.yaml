@@ -1,0 +1,16 @@
+_target_: pytorch_lightning.Trainer
+default_root_dir: ${paths.output_dir}
+min_epochs: 1
+max_epochs: 10
+accelerator: cpu
+devices: 1
+num_nodes: 1
+precision: 32-true
+check_val_every_n_epoch: 1
+log_every_n_steps: 10
+num_sanity_val_steps: 2
+gradient_clip_val: null
+deterministic: false
+# Our samplers (datasets/samplers.py) shard across ranks themselves and are seeded by epoch, which
+# keeps resume exact; Lightning must not replace them with its own DistributedSampler.
+use_distributed_sampler: false

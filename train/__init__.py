@@ -1,0 +1,1 @@
+"""The training framework: Lightning tasks, callbacks and the ``python -m train`` / ``train.eval`` entry points."""

@@ -1,0 +1,74 @@
+"""What every family's LightningModule shares: optimiser/scheduler from config, logging, checkpoint provenance."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import pytorch_lightning as pl
+import torch
+from torch import nn
+
+import uavloc
+from train.provenance import git_commit
+
+
+class BaseTask(pl.LightningModule):
+    """Wires a plain ``nn.Module`` (``net``) into Lightning.
+
+    ``optimizer`` and ``scheduler`` are partial constructors from Hydra (``_partial_: true``), so
+    every number lives in the config. The network object is not stored as a hyperparameter: the
+    checkpoint keeps the resolved model config under ``uavloc`` instead, and ``train.checkpoint``
+    rebuilds the network from it.
+    """
+
+    family: str = ""
+
+    def __init__(
+        self,
+        net: nn.Module,
+        optimizer: Callable[..., torch.optim.Optimizer],
+        scheduler: Callable[..., Any] | None = None,
+        scheduler_interval: str = "epoch",
+        scheduler_monitor: str | None = None,
+        compile: bool = False,
+    ):
+        super().__init__()
+        self.save_hyperparameters(logger=False, ignore=["net"])
+        self.net = torch.compile(net) if compile else net
+        self.optimizer_factory = optimizer
+        self.scheduler_factory = scheduler
+        self.run_config: dict[str, Any] | None = None  # set by train.run; saved into checkpoints
+        if hasattr(net, "example_inputs"):
+            self.example_input_array = net.example_inputs()
+
+    @property
+    def plain_net(self) -> nn.Module:
+        """The network without a ``torch.compile`` wrapper (for export and state dicts)."""
+        return getattr(self.net, "_orig_mod", self.net)
+
+    def forward(self, *inputs: torch.Tensor) -> Any:
+        return self.net(*inputs)
+
+    def configure_optimizers(self) -> Any:
+        params = [p for p in self.parameters() if p.requires_grad]
+        optimizer = self.optimizer_factory(params=params)
+        if self.scheduler_factory is None:
+            return optimizer
+        scheduler = self.scheduler_factory(optimizer=optimizer)
+        config: dict[str, Any] = {"scheduler": scheduler, "interval": self.hparams.scheduler_interval}
+        if self.hparams.scheduler_monitor:
+            config["monitor"] = self.hparams.scheduler_monitor
+        return {"optimizer": optimizer, "lr_scheduler": config}
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint["uavloc"] = {
+            "family": self.family,
+            "uavloc_version": uavloc.__version__,
+            "git_commit": git_commit(),
+            "config": self.run_config,
+        }
+
+    def log_dict_prefixed(self, prefix: str, values: dict[str, torch.Tensor | float], **kwargs: Any) -> None:
+        """Log ``{prefix}/{name}`` for every entry (``prefix`` is train, val or test)."""
+        self.log_dict({f"{prefix}/{k}": v for k, v in values.items()}, **kwargs)

@@ -1,0 +1,1 @@
+"""Evaluation metrics shared by training-time evaluation, benchmarks and the runtime."""
