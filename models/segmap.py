@@ -58,6 +58,9 @@ class SegMapNet(nn.Module):
         conv_batchnorm: bool = False,
         decoder_channels: int = 32,
         max_scale_m: float = 1000.0,
+        align: bool = True,
+        center: str = "mean",
+        min_extent_m: float = 0.1,
     ):
         super().__init__()
         if n_classes is None or int(n_classes) < 2:
@@ -70,6 +73,15 @@ class SegMapNet(nn.Module):
         self.n_classes = int(n_classes)
         self.descriptor_dim = int(descriptor_dim)
         self.max_scale_m = float(max_scale_m)
+        # How segments must be turned into grids for this network (like timm's pretrained_cfg);
+        # the data config reads these, and the export carries them to the runtime.
+        self.input_config = {
+            "voxels": list(self.voxels),
+            "align": "pca_z" if align else "none",
+            "scale": "fit",
+            "center": str(center),
+            "min_extent_m": float(min_extent_m),
+        }
         c1, c2, c3 = (int(c) for c in conv_channels)
         self.encoder = nn.Sequential(
             _conv_block(1, c1, conv_batchnorm),
@@ -148,7 +160,7 @@ class SegMapNet(nn.Module):
             outputs=[TensorSpec("descriptor", ["batch", self.descriptor_dim], "float32", None, "L2 descriptor")],
             atol=1e-4,
             rtol=1e-3,
-            preprocessing={"voxels": list(self.voxels), "align": "pca_z", "scale": "fit", "center": "mean"},
+            preprocessing=dict(self.input_config),
         )
 
     def random_export_inputs(self, batch_size: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
