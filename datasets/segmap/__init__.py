@@ -1,0 +1,1 @@
+"""SegMap data: augmentations, the synthetic segment generator, depth-image segments."""

@@ -1,0 +1,1 @@
+"""Synthetic data generators: `python -m datasets.synth <kind> ...`."""
