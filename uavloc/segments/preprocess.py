@@ -132,13 +132,14 @@ def voxelize(
         )
     lo, hi = _segment_min_max(points, seg_index, n_segments)
     extent = hi - lo
-    factor = (vox - 1) / np.maximum(extent, floor_m)  # [B, 3] voxel widths per metre
-    u = (points - lo[seg_index]) * factor[seg_index]
+    scale = np.maximum(extent, floor_m)
+    # same operation order as segmappy ((p - min) / scale * (V - 1)), so the extreme point lands on V - 1 exactly
+    u = (points - lo[seg_index]) / scale[seg_index] * (vox - 1)
     if center == "mean":
-        mean, _ = segment_means(points, seg_index, n_segments)
-        u += ((vox - 1) / 2.0 - (mean - lo) * factor)[seg_index]
+        mean_u, _ = segment_means(u, seg_index, n_segments)
+        u += ((vox - 1) / 2.0 - mean_u)[seg_index]
     elif center == "min_max":
-        u += ((vox - 1) / 2.0 - extent * factor / 2.0)[seg_index]
+        u += ((vox - 1) / 2.0 - (extent / scale * (vox - 1)) / 2.0)[seg_index]
     elif center != "none":
         raise ValueError(f"center must be 'mean', 'min_max' or 'none', got {center!r}; fix: pick one")
     idx = np.floor(u).astype(np.int64)
