@@ -182,15 +182,15 @@ class PinholeCamera:
         if not self.has_distortion:
             return xd.copy()
         x = xd.copy()
-        for _ in range(max_iter):
-            step = _solve2(self.distort_jacobian(x), self.distort(x) - xd)
-            x = x - step
-            if not np.any(np.abs(step) > 1e-15 * (1.0 + np.abs(x))):
-                break
-        residual = np.max(np.abs(self.distort(x) - xd), axis=-1)
-        ok = (residual <= 1e-12 * (1.0 + np.max(np.abs(xd), axis=-1))) & (
-            np.linalg.det(self.distort_jacobian(x)) > 0
-        )
+        with np.errstate(over="ignore", invalid="ignore"):  # diverging points end as NaN below
+            for _ in range(max_iter):
+                step = _solve2(self.distort_jacobian(x), self.distort(x) - xd)
+                x = x - step
+                if not np.any(np.abs(step) > 1e-15 * (1.0 + np.abs(x))):
+                    break
+            residual = np.max(np.abs(self.distort(x) - xd), axis=-1)
+            tol = 1e-12 * (1.0 + np.max(np.abs(xd), axis=-1))
+            ok = (residual <= tol) & (np.linalg.det(self.distort_jacobian(x)) > 0)
         return np.where(ok[..., None], x, np.nan)
 
     # ------------------------------------------------------------------ projection
