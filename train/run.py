@@ -97,7 +97,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             f"start another run with run_name=<new name>, or pass overwrite=true"
         )
     datamodule = build_datamodule(cfg)
-    task = instantiate(cfg.model)
+    task = instantiate(cfg.model, _convert_="all")
     task.run_config = OmegaConf.to_container(cfg, resolve=True)
     trainer = build_trainer(cfg)
     if cfg.get("train", True):

@@ -80,9 +80,9 @@ class SegmentDataModule(GroupSplitDataModule):
                 f"data.root={self.root}: no {SEGMENTS_FILE} there; point data.root at a segmappy folder, or "
                 f"generate one with `python -m datasets.synth segments --out {self.root}`"
             )
-        from datasets.segmap.synth import generate_segment_set
+        from datasets.segmap.synth import SynthConfig, write_synth_segments
 
-        generate_segment_set(self.root, **self.synth)
+        write_synth_segments(self.root, SynthConfig(**self.synth))
 
     def _load(self) -> None:
         if self._segments is not None:

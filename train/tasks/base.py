@@ -17,9 +17,9 @@ class BaseTask(pl.LightningModule):
     """Wires a plain ``nn.Module`` (``net``) into Lightning.
 
     ``optimizer`` and ``scheduler`` are partial constructors from Hydra (``_partial_: true``), so
-    every number lives in the config. The network object is not stored as a hyperparameter: the
-    checkpoint keeps the resolved model config under ``uavloc`` instead, and ``train.checkpoint``
-    rebuilds the network from it.
+    every number lives in the config. Neither they nor the network object are stored as
+    hyperparameters (checkpoints stay loadable with ``weights_only=True``): the checkpoint keeps the
+    resolved config under ``uavloc`` instead, and ``train.checkpoint`` rebuilds the task from it.
     """
 
     family: str = ""
@@ -34,7 +34,7 @@ class BaseTask(pl.LightningModule):
         compile: bool = False,
     ):
         super().__init__()
-        self.save_hyperparameters(logger=False, ignore=["net"])
+        self.save_hyperparameters(logger=False, ignore=["net", "optimizer", "scheduler"])
         self.net = torch.compile(net) if compile else net
         self.optimizer_factory = optimizer
         self.scheduler_factory = scheduler

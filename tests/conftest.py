@@ -1,0 +1,66 @@
+"""Shared fixtures: the repo root, the real samples, tiny configs and a runner for the CLIs."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SHARED_DATA = REPO_ROOT.parent / "shared" / "data"
+
+# A SegMap network and data set small enough for a CPU training step in well under a second.
+TINY_SEGMAP = [
+    "model.net.voxels=[8,8,4]",
+    "model.net.conv_channels=[4,8,8]",
+    "model.net.dense_units=32",
+    "model.net.descriptor_dim=16",
+    "model.net.decoder_channels=4",
+    "data.synth.n_objects=24",
+    "data.synth.views=4",
+    "data.synth.dense_samples=3000",
+    "data.synth.points_max=400",
+    "data.batch_size=16",
+    "data.eval_batch_size=32",
+    "data.num_workers=0",
+    "trainer.log_every_n_steps=1",
+    "callbacks.progress_bar=null",
+]
+
+
+def run_module(module: str, *args: str, cwd: Path = REPO_ROOT, timeout: float = 300, env: dict | None = None):
+    """Run ``python -m module args`` as a user would; returns the CompletedProcess."""
+    full_env = {**os.environ, "PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "0", **(env or {})}
+    return subprocess.run(
+        [sys.executable, "-m", module, *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=full_env,
+    )
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    return REPO_ROOT
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    if not SHARED_DATA.is_dir():
+        pytest.fail(f"the real sample data is missing at {SHARED_DATA}; it must sit beside the checkout")
+    return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def tiny_segment_root(tmp_path_factory) -> Path:
+    """A small synthetic segment database in the segmappy layout, generated once per session."""
+    from datasets.segmap.synth import SynthConfig, write_synth_segments
+
+    root = tmp_path_factory.mktemp("segments") / "tiny"
+    write_synth_segments(root, SynthConfig(n_objects=24, views=4, dense_samples=3000, points_max=400))
+    return root
