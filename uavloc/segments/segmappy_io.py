@@ -94,9 +94,18 @@ class SegmentSet:
         if self.label_ids.shape != self.labels.shape:
             raise ValueError("label_ids and labels must have the same length")
         if self.positions is not None:
-            self.positions = np.asarray(self.positions, dtype=np.float64).reshape(s, 3)
+            self.positions = np.asarray(self.positions, dtype=np.float64)
+            if self.positions.shape != (s, 3):
+                raise ValueError(
+                    f"positions must be [{s}, 3], got {self.positions.shape}; fix: one row per segment"
+                )
         if self.features is not None:
-            self.features = np.asarray(self.features, dtype=np.float64).reshape(s, len(self.feature_names))
+            self.features = np.asarray(self.features, dtype=np.float64)
+            if self.features.shape != (s, len(self.feature_names)):
+                raise ValueError(
+                    f"features must be [{s}, {len(self.feature_names)}], got {self.features.shape}; "
+                    "fix: one row per segment and one column per feature name"
+                )
         if self.point_extra is not None:
             self.point_extra = np.asarray(self.point_extra, dtype=np.float64).reshape(len(self.points), -1)
 

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -155,3 +159,15 @@ def test_bad_inputs():
         voxelize(np.zeros((4, 3)), np.array([0, 1, 2, 3]), 2)
     with pytest.raises(ValueError, match="center"):
         voxelize(np.zeros((4, 3)), np.zeros(4, np.int64), 1, center="median")
+
+
+def test_runtime_modules_import_no_training_side():
+    code = (
+        "import sys, uavloc.segments.segmappy_io, uavloc.segments.preprocess, uavloc.segments.eigen_features; "
+        "bad = [m for m in ('torch', 'datasets', 'models', 'train') if m in sys.modules]; "
+        "sys.exit(f'imported {bad}' if bad else 0)"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).parents[3]
+    )
+    assert result.returncode == 0, result.stderr
