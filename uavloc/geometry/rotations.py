@@ -277,7 +277,9 @@ def quat_to_euler(q: np.ndarray, seq: str = "ZYX") -> np.ndarray:
     mid = 2.0 * np.arctan2(n_cd, n_ab) - (0.0 if proper else np.pi / 2)
     half_sum, half_diff = np.arctan2(b, a), np.arctan2(d, c)
     first, third = half_sum - half_diff, half_sum + half_diff
-    tol = 1e-12 * (n_ab + n_cd)
+    # lock only where rounding alone (< ~1e-15) separates it from exact: zeroing the third angle then
+    # moves the matrix by at most 2 pi tol, and the generic branch is exact to rounding everywhere else
+    tol = 4e-15 * (n_ab + n_cd)
     lock_zero, lock_pi = n_cd <= tol, n_ab <= tol
     if intrinsic:  # the user's third angle is the extrinsic first one: zero it at the lock
         third = np.where(lock_zero, 2 * half_sum, np.where(lock_pi, 2 * half_diff, third))

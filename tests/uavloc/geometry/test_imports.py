@@ -11,8 +11,9 @@ ROOT = Path(__file__).resolve().parents[3]
 
 def test_geometry_imports_without_torch():
     code = "import sys, uavloc.geometry; bad = [m for m in ('torch', 'models', 'train') if m in sys.modules]; print(bad)"
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", f"importing uavloc.geometry loaded {out.stdout.strip()}"
 
 
 def test_public_api_is_exported():
