@@ -25,7 +25,9 @@ def split_groups(
     """Assign each distinct group to train/val/test by a seeded shuffle; the same inputs give the same split."""
     fractions = np.asarray(fractions, dtype=np.float64)
     if fractions.shape != (3,) or np.any(fractions < 0) or not np.isclose(fractions.sum(), 1.0):
-        raise ConfigError(f"data.split_fractions={fractions.tolist()}: give 3 non-negative fractions summing to 1")
+        raise ConfigError(
+            f"data.split_fractions={fractions.tolist()}: give 3 non-negative fractions summing to 1"
+        )
     unique = np.unique(np.asarray(groups))
     order = np.random.default_rng(seed).permutation(len(unique))
     n_val = int(round(fractions[1] * len(unique)))

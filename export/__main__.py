@@ -24,7 +24,9 @@ def export(cfg: DictConfig) -> Path:
     ckpt_path = resolve_checkpoint(cfg.get("ckpt_path"), cfg.train_dir)
     if ckpt_path is None:
         raise ConfigError("ckpt_path is required: pass ckpt_path=<file.ckpt> or ckpt_path=last")
-    task, checkpoint = load_task(ckpt_path, expected_family=family_of_task(OmegaConf.select(cfg, "model._target_")))
+    task, checkpoint = load_task(
+        ckpt_path, expected_family=family_of_task(OmegaConf.select(cfg, "model._target_"))
+    )
     options = cfg.export
     out = Path(options.path) if options.get("path") else Path(cfg.paths.output_dir) / f"{cfg.run_name}.onnx"
     path, metadata = export_onnx(

@@ -36,7 +36,12 @@ class ParityReport:
     passed: bool
 
     def as_dict(self) -> dict:
-        return {"batch_size": self.batch_size, "max_abs": self.max_abs, "max_rel": self.max_rel, "passed": self.passed}
+        return {
+            "batch_size": self.batch_size,
+            "max_abs": self.max_abs,
+            "max_rel": self.max_rel,
+            "passed": self.passed,
+        }
 
 
 def export_onnx(
@@ -98,7 +103,9 @@ def _trace(module: nn.Module, example: tuple[torch.Tensor, ...], spec: ExportSpe
     output_names = [t.name for t in spec.outputs]
     if len(example) != len(input_names):
         raise ValueError(f"export spec names {len(input_names)} inputs but the model gave {len(example)}")
-    kwargs: dict = dict(input_names=input_names, output_names=output_names, opset_version=opset, dynamo=dynamo)
+    kwargs: dict = dict(
+        input_names=input_names, output_names=output_names, opset_version=opset, dynamo=dynamo
+    )
     if spec.dynamic_batch:
         if dynamo:
             batch = torch.export.Dim("batch", min=1, max=65536)
@@ -130,7 +137,9 @@ def check_parity(
         w = w.detach().cpu().numpy().astype(np.float64)
         g = np.asarray(g, dtype=np.float64)
         if g.shape != w.shape:
-            raise ExportParityError(f"output {tensor_spec.name}: onnxruntime shape {g.shape} != torch {w.shape}")
+            raise ExportParityError(
+                f"output {tensor_spec.name}: onnxruntime shape {g.shape} != torch {w.shape}"
+            )
         diff = np.abs(g - w)
         max_abs[tensor_spec.name] = float(diff.max(initial=0.0))
         max_rel[tensor_spec.name] = float(diff.max(initial=0.0) / max(np.abs(w).max(initial=0.0), 1e-12))

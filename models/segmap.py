@@ -94,15 +94,23 @@ class SegMapNet(nn.Module):
         self.bottleneck = tuple(v // 4 for v in self.voxels)
         flat = c3 * self.bottleneck[0] * self.bottleneck[1] * self.bottleneck[2]
         self.dense = nn.Sequential(
-            nn.Linear(flat + 3, dense_units), nn.ReLU(inplace=True), nn.BatchNorm1d(dense_units), nn.Dropout(dropout)
+            nn.Linear(flat + 3, dense_units),
+            nn.ReLU(inplace=True),
+            nn.BatchNorm1d(dense_units),
+            nn.Dropout(dropout),
         )
         self.descriptor = nn.Sequential(nn.Linear(dense_units, descriptor_dim), nn.ReLU(inplace=True))
         self.classifier = nn.Sequential(
-            nn.BatchNorm1d(descriptor_dim), nn.Dropout(descriptor_dropout), nn.Linear(descriptor_dim, n_classes)
+            nn.BatchNorm1d(descriptor_dim),
+            nn.Dropout(descriptor_dropout),
+            nn.Linear(descriptor_dim, n_classes),
         )
         self.decoder_channels = int(decoder_channels)
         self.decoder_dense = nn.Sequential(
-            nn.Linear(descriptor_dim, decoder_channels * self.bottleneck[0] * self.bottleneck[1] * self.bottleneck[2]),
+            nn.Linear(
+                descriptor_dim,
+                decoder_channels * self.bottleneck[0] * self.bottleneck[1] * self.bottleneck[2],
+            ),
             nn.ReLU(inplace=True),
         )
         up = dict(kernel_size=3, stride=2, padding=1, output_padding=1, bias=False)
@@ -164,16 +172,24 @@ class SegMapNet(nn.Module):
         return ExportSpec(
             family=FAMILY,
             inputs=[
-                TensorSpec("voxels", ["batch", 1, x, y, z], "float32", (0.0, 1.0), "occupancy grid, PCA-aligned"),
-                TensorSpec("scales", ["batch", 3], "float32", (0.0, self.max_scale_m), "segment extent x,y,z in m"),
+                TensorSpec(
+                    "voxels", ["batch", 1, x, y, z], "float32", (0.0, 1.0), "occupancy grid, PCA-aligned"
+                ),
+                TensorSpec(
+                    "scales", ["batch", 3], "float32", (0.0, self.max_scale_m), "segment extent x,y,z in m"
+                ),
             ],
-            outputs=[TensorSpec("descriptor", ["batch", self.descriptor_dim], "float32", None, "L2 descriptor")],
+            outputs=[
+                TensorSpec("descriptor", ["batch", self.descriptor_dim], "float32", None, "L2 descriptor")
+            ],
             atol=1e-4,
             rtol=1e-3,
             preprocessing=dict(self.input_config),
         )
 
-    def random_export_inputs(self, batch_size: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    def random_export_inputs(
+        self, batch_size: int, generator: torch.Generator
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         voxels = (torch.rand(batch_size, 1, *self.voxels, generator=generator) < 0.08).float()
         scales = 0.2 + 9.8 * torch.rand(batch_size, 3, generator=generator)
         return voxels, scales

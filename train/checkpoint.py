@@ -35,9 +35,13 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
-        raise DataError(f"{path}: not a readable checkpoint ({type(exc).__name__}); pick another file") from None
+        raise DataError(
+            f"{path}: not a readable checkpoint ({type(exc).__name__}); pick another file"
+        ) from None
     if not isinstance(checkpoint, dict) or "uavloc" not in checkpoint or "state_dict" not in checkpoint:
-        raise DataError(f"{path}: not a uavloc training checkpoint (no 'uavloc' section); train with python -m train")
+        raise DataError(
+            f"{path}: not a uavloc training checkpoint (no 'uavloc' section); train with python -m train"
+        )
     return checkpoint
 
 
@@ -53,10 +57,14 @@ def load_task(path: str | Path, expected_family: str | None = None) -> tuple[Any
         )
     config = meta.get("config") or {}
     if "model" not in config:
-        raise DataError(f"{path}: the checkpoint holds no model config; it was not written by python -m train")
+        raise DataError(
+            f"{path}: the checkpoint holds no model config; it was not written by python -m train"
+        )
     task = instantiate(OmegaConf.create(config["model"]), _convert_="all")
     missing, unexpected = task.load_state_dict(checkpoint["state_dict"], strict=False)
     if missing or unexpected:
-        raise DataError(f"{path}: weights do not fit the saved model config (missing {missing[:3]}, unexpected {unexpected[:3]})")
+        raise DataError(
+            f"{path}: weights do not fit the saved model config (missing {missing[:3]}, unexpected {unexpected[:3]})"
+        )
     task.run_config = config
     return task, checkpoint

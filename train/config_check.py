@@ -26,7 +26,9 @@ def resolve_or_explain(cfg: DictConfig) -> None:
         OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
     except MissingMandatoryValue as exc:
         key = exc.full_key or "?"
-        raise ConfigError(f"config key '{key}' has no value: set it on the command line, e.g. {key}=...") from None
+        raise ConfigError(
+            f"config key '{key}' has no value: set it on the command line, e.g. {key}=..."
+        ) from None
     except InterpolationResolutionError as exc:
         raise ConfigError(f"config key '{exc.full_key}': {exc.msg}") from None
 
@@ -67,12 +69,17 @@ def _check_node(node: DictConfig, path: str) -> None:
     if not accepts_any:
         for key in sorted(given - named):
             close = difflib.get_close_matches(key, named, n=1)
-            hint = f"did you mean '{path}.{close[0]}'?" if close else f"valid keys: {', '.join(sorted(named))}"
+            hint = (
+                f"did you mean '{path}.{close[0]}'?" if close else f"valid keys: {', '.join(sorted(named))}"
+            )
             raise ConfigError(f"unknown config key '{path}.{key}' for {target_name}: {hint}")
     if node.get("_partial_", False):
         return
     for name, param in params.items():
-        if param.kind in (param.VAR_POSITIONAL, param.VAR_KEYWORD) or param.default is not inspect.Parameter.empty:
+        if (
+            param.kind in (param.VAR_POSITIONAL, param.VAR_KEYWORD)
+            or param.default is not inspect.Parameter.empty
+        ):
             continue
         if name not in given:
             raise ConfigError(f"missing config key '{path}.{name}' for {target_name}: set {path}.{name}=...")

@@ -62,8 +62,12 @@ def build_datamodule(cfg: DictConfig, fill_model_keys: bool = True) -> pl.Lightn
 
 def build_trainer(cfg: DictConfig, **overrides: Any) -> pl.Trainer:
     """The Trainer of ``cfg.trainer`` with the callbacks and loggers of their config groups."""
-    callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c is not None and "_target_" in c]
-    loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c is not None and "_target_" in c]
+    callbacks = [
+        instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c is not None and "_target_" in c
+    ]
+    loggers = [
+        instantiate(c) for c in (cfg.get("logger") or {}).values() if c is not None and "_target_" in c
+    ]
     return instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False, **overrides)
 
 
@@ -79,7 +83,9 @@ def scalar_metrics(metrics: dict[str, Any]) -> dict[str, float | None]:
 def require_experiment(cfg: DictConfig) -> None:
     """Refuse to run without a model and data (i.e. without ``experiment=<name>``)."""
     if cfg.get("model") is None or cfg.get("data") is None:
-        names = sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "configs" / "experiment").glob("*.yaml"))
+        names = sorted(
+            p.stem for p in (Path(__file__).resolve().parents[1] / "configs" / "experiment").glob("*.yaml")
+        )
         raise ConfigError(f"no experiment chosen: pass experiment=<name>, one of {', '.join(names)}")
 
 

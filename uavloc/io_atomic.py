@@ -22,11 +22,20 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", **kwargs: Any) -> Ite
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
+        # mkstemp creates 0600; give the file the permissions a plain open() would have.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def atomic_text_file(path: str | os.PathLike) -> contextlib.AbstractContextManager[IO[str]]:
+    """``atomic_write`` for UTF-8 text with Unix newlines."""
+    return atomic_write(path, "w", encoding="utf-8", newline="\n")
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:

@@ -45,7 +45,9 @@ class OnnxModel:
                 f"{self.path.name}: expected inputs {list(self.input_specs)}, "
                 f"got {list(inputs)} (missing {missing}, unexpected {extra})"
             )
-        feeds = {name: _check_tensor(self.path.name, spec, inputs[name]) for name, spec in self.input_specs.items()}
+        feeds = {
+            name: _check_tensor(self.path.name, spec, inputs[name]) for name, spec in self.input_specs.items()
+        }
         batch = {a.shape[0] for name, a in feeds.items() if isinstance(self.input_specs[name].shape[0], str)}
         if len(batch) > 1:
             raise InputError(f"{self.path.name}: inputs disagree on the batch size ({sorted(batch)})")
@@ -74,9 +76,7 @@ def _check_tensor(source: str, spec: TensorSpec, value: Any) -> np.ndarray:
             raise InputError(f"{source}: input {spec.name} must be {spec.dtype}, got {array.dtype}")
         array = np.ascontiguousarray(array, dtype=want)
     if array.ndim != len(spec.shape):
-        raise InputError(
-            f"{source}: input {spec.name} must have shape {spec.shape}, got {list(array.shape)}"
-        )
+        raise InputError(f"{source}: input {spec.name} must have shape {spec.shape}, got {list(array.shape)}")
     for axis, (want_dim, got_dim) in enumerate(zip(spec.shape, array.shape)):
         if isinstance(want_dim, int) and want_dim != got_dim:
             raise InputError(
@@ -104,7 +104,9 @@ def read_metadata(path: str | os.PathLike) -> ModelMetadata:
     try:
         proto = onnx.load(str(path), load_external_data=False)
     except Exception as exc:  # onnx raises DecodeError, OSError, ... for a corrupt file
-        raise ModelFileError(f"{path}: not a readable ONNX file ({type(exc).__name__}); re-export it") from exc
+        raise ModelFileError(
+            f"{path}: not a readable ONNX file ({type(exc).__name__}); re-export it"
+        ) from exc
     return ModelMetadata.from_props({p.key: p.value for p in proto.metadata_props}, source=str(path))
 
 

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from datasets.segmap.augment import random_plane_cut
+from uavloc.io_atomic import atomic_text_file
 from uavloc.segments.eigen_features import EIGEN_FEATURE_NAMES, eigen_features
 from uavloc.segments.segmappy_io import (
     FEATURES_FILE,
@@ -33,7 +34,6 @@ from uavloc.segments.segmappy_io import (
     POSITIONS_FILE,
     SEGMENTS_FILE,
     SegmentSet,
-    atomic_text_file,
     make_manifest,
     read_manifest,
     write_manifest,

@@ -11,7 +11,14 @@ from export import ExportParityError, check_parity, export_onnx
 from models import create_model
 from uavloc.model_metadata import ModelMetadata
 
-TINY = dict(n_classes=5, voxels=(8, 8, 4), conv_channels=(4, 8, 8), dense_units=32, descriptor_dim=16, decoder_channels=4)
+TINY = dict(
+    n_classes=5,
+    voxels=(8, 8, 4),
+    conv_channels=(4, 8, 8),
+    dense_units=32,
+    descriptor_dim=16,
+    decoder_channels=4,
+)
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +35,9 @@ def tiny_net():
 
 @pytest.mark.parametrize("dynamo", [False, True])
 def test_export_writes_checked_model_with_metadata(tiny_net, tmp_path, dynamo):
-    path, metadata = export_onnx(tiny_net, tmp_path / "m.onnx", dynamo=dynamo, model_name="tiny", git_commit="abc")
+    path, metadata = export_onnx(
+        tiny_net, tmp_path / "m.onnx", dynamo=dynamo, model_name="tiny", git_commit="abc"
+    )
     proto = onnx.load(str(path))
     onnx.checker.check_model(proto, full_check=True)
     read = ModelMetadata.from_props({p.key: p.value for p in proto.metadata_props})

@@ -12,7 +12,14 @@ from models import create_model
 from uavloc import model as runtime_model
 from uavloc.errors import InputError, ModelFileError
 
-TINY = dict(n_classes=5, voxels=(8, 8, 4), conv_channels=(4, 8, 8), dense_units=32, descriptor_dim=16, decoder_channels=4)
+TINY = dict(
+    n_classes=5,
+    voxels=(8, 8, 4),
+    conv_channels=(4, 8, 8),
+    dense_units=32,
+    descriptor_dim=16,
+    decoder_channels=4,
+)
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +36,9 @@ def test_load_runs_and_matches_torch(exported):
     voxels, scales = net.random_export_inputs(5, torch.Generator().manual_seed(0))
     out = model.run(voxels=voxels.numpy(), scales=scales.numpy().astype(np.float64))  # float64 is cast
     with torch.no_grad():
-        np.testing.assert_allclose(out["descriptor"], net.describe(voxels, scales).numpy(), rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(
+            out["descriptor"], net.describe(voxels, scales).numpy(), rtol=1e-4, atol=1e-5
+        )
     assert model.family == "segmap"
 
 

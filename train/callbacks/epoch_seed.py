@@ -29,5 +29,5 @@ class EpochSeed(pl.Callback):
     def on_train_epoch_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         value = epoch_seed(self.seed, trainer.current_epoch, trainer.global_rank)
         random.seed(value)
-        np.random.seed(value)
+        np.random.seed(value)  # noqa: NPY002 - the legacy global stream is what third-party code draws from
         torch.manual_seed(value)  # also seeds every CUDA device

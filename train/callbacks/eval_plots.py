@@ -31,7 +31,9 @@ class EvalPlots(pl.Callback):
             for logger in trainer.loggers:
                 experiment = getattr(logger, "experiment", None)
                 if hasattr(experiment, "add_figure"):
-                    experiment.add_figure(f"{stage}/{name}", figure, global_step=trainer.global_step, close=False)
+                    experiment.add_figure(
+                        f"{stage}/{name}", figure, global_step=trainer.global_step, close=False
+                    )
             if self.output_dir is not None and stage == "test":
                 path = self.output_dir / "plots" / f"{name}.png"
                 path.parent.mkdir(parents=True, exist_ok=True)

@@ -20,7 +20,9 @@ from train.tasks.base import BaseTask
 from uavloc.metrics.retrieval import pair_distances, pair_roc_auc, retrieval_topk, roc_curve
 
 
-def weighted_reconstruction_bce(logits: torch.Tensor, target: torch.Tensor, occupied_weight: float) -> torch.Tensor:
+def weighted_reconstruction_bce(
+    logits: torch.Tensor, target: torch.Tensor, occupied_weight: float
+) -> torch.Tensor:
     """segmappy's reconstruction loss: BCE weighting occupied voxels ``w`` and empty ones ``1 - w``."""
     weight = occupied_weight * target + (1.0 - occupied_weight) * (1.0 - target)
     return F.binary_cross_entropy_with_logits(logits, target, weight=weight)
@@ -71,7 +73,11 @@ class SegMapTask(BaseTask):
         out = self.net(batch["voxels"], batch["scales"])
         loss_r = self._reconstruction_loss(out, batch["voxels"])
         self.log(f"{prefix}/loss_r", loss_r, sync_dist=True, batch_size=batch["voxels"].shape[0])
-        keep = {"descriptor": out["descriptor"].float(), "segment_id": batch["segment_id"], "index": batch["index"]}
+        keep = {
+            "descriptor": out["descriptor"].float(),
+            "segment_id": batch["segment_id"],
+            "index": batch["index"],
+        }
         if "eigen" in batch:
             keep["eigen"] = batch["eigen"].float()
         self._eval_outputs.append({k: v.detach() for k, v in keep.items()})
@@ -100,7 +106,9 @@ class SegMapTask(BaseTask):
         _, first = np.unique(arrays["index"], return_index=True)
         return {k: v[first] for k, v in arrays.items()}
 
-    def _descriptor_metrics(self, embeddings: np.ndarray, ids: np.ndarray, name: str = "") -> dict[str, float]:
+    def _descriptor_metrics(
+        self, embeddings: np.ndarray, ids: np.ndarray, name: str = ""
+    ) -> dict[str, float]:
         topk = retrieval_topk(embeddings, ids, self.retrieval_ks)
         metrics = {f"{name}roc_auc": pair_roc_auc(embeddings, ids, self.hparams.max_eval_pairs, seed=0)}
         metrics.update({f"{name}top{k}": v for k, v in topk.items()})
@@ -141,7 +149,9 @@ class SegMapTask(BaseTask):
         for (label, emb), hax in zip(candidates.items(), axes[0]):
             dist, same = pair_distances(emb, ids, self.hparams.max_eval_pairs, seed=0)
             fpr, tpr = roc_curve(-dist, same)
-            ax.plot(fpr, tpr, label=f"{label} (AUC {pair_roc_auc(emb, ids, self.hparams.max_eval_pairs):.3f})")
+            ax.plot(
+                fpr, tpr, label=f"{label} (AUC {pair_roc_auc(emb, ids, self.hparams.max_eval_pairs):.3f})"
+            )
             hax.hist(dist[same], bins=50, alpha=0.6, density=True, label="same segment")
             hax.hist(dist[~same], bins=50, alpha=0.6, density=True, label="different segments")
             hax.set_title(label)

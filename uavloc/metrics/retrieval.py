@@ -49,7 +49,9 @@ def roc_auc_from_scores(scores: np.ndarray, positive: np.ndarray) -> float:
     return float((ranks[positive].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
 
 
-def pair_roc_auc(embeddings: np.ndarray, ids: np.ndarray, max_pairs: int | None = 2_000_000, seed: int = 0) -> float:
+def pair_roc_auc(
+    embeddings: np.ndarray, ids: np.ndarray, max_pairs: int | None = 2_000_000, seed: int = 0
+) -> float:
     """ROC AUC of "same segment" predicted by small descriptor distance, over pairs of observations."""
     dist, same = pair_distances(embeddings, ids, max_pairs, seed)
     return roc_auc_from_scores(-dist, same)

@@ -23,15 +23,22 @@ FAMILY = "segmap"
 class SegmentDescriber:
     """Computes descriptors [S, D] for batches of segments with a ``segmap`` ONNX model."""
 
-    def __init__(self, model: str | os.PathLike | OnnxModel, batch_size: int = 256, intra_op_threads: int | None = None):
-        self.model = model if isinstance(model, OnnxModel) else load(model, family=FAMILY, intra_op_threads=intra_op_threads)
+    def __init__(
+        self, model: str | os.PathLike | OnnxModel, batch_size: int = 256, intra_op_threads: int | None = None
+    ):
+        self.model = (
+            model
+            if isinstance(model, OnnxModel)
+            else load(model, family=FAMILY, intra_op_threads=intra_op_threads)
+        )
         if self.model.family != FAMILY:
             raise InputError(f"{self.model.path}: a '{self.model.family}' model cannot describe segments")
         prep = self.model.metadata.preprocessing
         self.voxels = tuple(int(v) for v in prep.get("voxels", (32, 32, 16)))
         self.align = prep.get("align", "pca_z") == "pca_z"
         self.center = str(prep.get("center", "mean"))
-        self.min_extent_m = float(prep.get("min_extent_m", 0.1))
+        extent = prep.get("min_extent_m", 0.1)  # one floor for all axes, or one per axis
+        self.min_extent_m = float(extent) if np.isscalar(extent) else tuple(float(e) for e in extent)
         self.batch_size = int(batch_size)
         if self.batch_size < 1:
             raise InputError(f"batch_size={batch_size}: must be >= 1")
@@ -60,7 +67,9 @@ class SegmentDescriber:
         if len(counts) == 0:
             return np.zeros((0, self.descriptor_dim), dtype=np.float32)
         if np.any(counts == 0):
-            raise InputError(f"segment {int(np.flatnonzero(counts == 0)[0])} has no points; drop empty segments first")
+            raise InputError(
+                f"segment {int(np.flatnonzero(counts == 0)[0])} has no points; drop empty segments first"
+            )
         if not np.all(np.isfinite(points)):
             raise InputError("segment points contain NaN or Inf; filter invalid depth before describing")
         out = []

@@ -17,17 +17,16 @@ written last, so a folder with a manifest is complete.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import tempfile
 import warnings
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+
+from uavloc.io_atomic import atomic_text_file
 
 
 def offsets_from_counts(counts: np.ndarray) -> np.ndarray:
@@ -529,26 +528,6 @@ def read_segment_set(folder: str | os.PathLike, *, check_manifest: bool = True) 
     if manifest is not None:
         _check_against_manifest(seg, manifest, folder / MANIFEST_FILE)
     return seg
-
-
-@contextlib.contextmanager
-def atomic_text_file(path: str | os.PathLike) -> Iterator[IO[str]]:
-    """Write a text file under a temporary name beside ``path``, then ``os.replace`` it into place."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as handle:
-            yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 _CHUNK_ROWS = 200_000

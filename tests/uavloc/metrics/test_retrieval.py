@@ -7,7 +7,13 @@ import pytest
 from scipy.stats import mannwhitneyu
 
 from uavloc.errors import InputError
-from uavloc.metrics.retrieval import pair_distances, pair_roc_auc, retrieval_topk, roc_auc_from_scores, roc_curve
+from uavloc.metrics.retrieval import (
+    pair_distances,
+    pair_roc_auc,
+    retrieval_topk,
+    roc_auc_from_scores,
+    roc_curve,
+)
 
 
 def _toy(seed: int = 0, n_ids: int = 12, per: int = 4, noise: float = 0.6):

@@ -1,0 +1,178 @@
+"""The entry points as a user runs them: every experiment under fast_dev_run, one-line errors, eval, export."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import REPO_ROOT, TINY_SEGMAP, run_module
+
+EXPERIMENTS = sorted(p.stem for p in (REPO_ROOT / "configs" / "experiment").glob("*.yaml"))
+
+
+def _extra_args(experiment: str, tiny_segment_root: Path) -> list[str]:
+    """What an experiment needs beyond its defaults to run on tiny data in a test."""
+    if experiment.startswith("segmap"):
+        return [*TINY_SEGMAP, f"data.root={tiny_segment_root}"]
+    raise AssertionError(f"add test arguments for the new experiment {experiment}")
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_every_experiment_runs_fast_dev_run(experiment, tmp_path, tiny_segment_root):
+    result = run_module(
+        "train",
+        f"experiment={experiment}",
+        "++trainer.fast_dev_run=true",
+        f"paths.log_dir={tmp_path}",
+        *_extra_args(experiment, tiny_segment_root),
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    metrics = json.loads((tmp_path / "train" / experiment / "metrics.json").read_text())["metrics"]
+    assert metrics, "no metrics were logged"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["experiment=segmap_synth", "+trainer.max_epoch=3"], "did you mean 'trainer.max_epochs'"),
+        (
+            [
+                "experiment=segmap_synth",
+                "data.root=/nonexistent/segments",
+                "data.synthesize_if_missing=false",
+            ],
+            "data.root=/nonexistent/segments",
+        ),
+        (["experiment=segmap_synth", "model.net.n_classes=7"], "model.net.n_classes=7 but the data has"),
+        (["experiment=segmap_synth", "ckpt_path=last"], "ckpt_path=last"),
+        ([], "no experiment chosen"),
+    ],
+)
+def test_user_errors_are_one_line(args, message, tmp_path, tiny_segment_root):
+    result = run_module(
+        "train",
+        *args,
+        f"paths.log_dir={tmp_path}",
+        *TINY_SEGMAP[:-1] if args else [],
+        *([f"data.root={tiny_segment_root}"] if args and "data.root" not in " ".join(args) else []),
+    )
+    assert result.returncode == 2, result.stderr[-2000:]
+    lines = [line for line in result.stderr.strip().splitlines() if line.startswith("error:")]
+    assert len(lines) == 1 and message in lines[0], result.stderr[-2000:]
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory, tiny_segment_root):
+    """One tiny real training run (2 epochs) shared by the eval/export/runtime tests."""
+    logs = tmp_path_factory.mktemp("logs")
+    result = run_module(
+        "train",
+        "experiment=segmap_synth",
+        f"paths.log_dir={logs}",
+        f"data.root={tiny_segment_root}",
+        "trainer.max_epochs=2",
+        *TINY_SEGMAP,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    return logs
+
+
+def test_train_writes_checkpoints_logs_and_metrics(trained_run):
+    run = trained_run / "train" / "segmap_synth"
+    assert (run / "checkpoints" / "last.ckpt").is_file() and (run / "checkpoints" / "best.ckpt").is_file()
+    assert list((run / "tensorboard").glob("events.out.tfevents.*"))
+    assert (run / "plots" / "roc.png").is_file()
+    result = json.loads((run / "metrics.json").read_text())
+    for key in ("test/roc_auc", "test/top1", "test/top5", "test/eigen_roc_auc", "val/roc_auc", "train/loss"):
+        assert key in result["metrics"], key
+    assert 0.0 <= result["metrics"]["test/roc_auc"] <= 1.0
+    assert Path(result["best_checkpoint"]).name == "best.ckpt"
+
+
+def test_fresh_run_into_a_used_folder_is_refused(trained_run, tiny_segment_root):
+    result = run_module(
+        "train",
+        "experiment=segmap_synth",
+        f"paths.log_dir={trained_run}",
+        f"data.root={tiny_segment_root}",
+        *TINY_SEGMAP,
+    )
+    assert result.returncode == 2 and "resume with ckpt_path=last" in result.stderr
+
+
+def test_eval_writes_metrics_for_the_chosen_split(trained_run, tiny_segment_root):
+    result = run_module(
+        "train.eval",
+        "experiment=segmap_synth",
+        "ckpt_path=best",
+        "data.split=val",
+        f"paths.log_dir={trained_run}",
+        f"data.root={tiny_segment_root}",
+        *TINY_SEGMAP,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    out = json.loads((trained_run / "eval" / "segmap_synth" / "metrics.json").read_text())
+    assert out["split"] == "val" and "test/roc_auc" in out["metrics"]
+    assert list((trained_run / "eval" / "segmap_synth" / "tensorboard").glob("events.out.tfevents.*"))
+
+
+def test_export_then_runtime_describe_and_match(trained_run, tiny_segment_root, tmp_path):
+    result = run_module("export", "experiment=segmap_synth", "ckpt_path=last", f"paths.log_dir={trained_run}")
+    assert result.returncode == 0, result.stderr[-3000:]
+    onnx_path = trained_run / "export" / "segmap_synth" / "segmap_synth.onnx"
+    assert onnx_path.is_file()
+    info = run_module("uavloc", "info", str(onnx_path))
+    assert info.returncode == 0 and "family segmap" in info.stdout
+    out = tmp_path / "desc.npz"
+    described = run_module(
+        "uavloc",
+        "describe",
+        "--model",
+        str(onnx_path),
+        "--segments",
+        str(tiny_segment_root),
+        "--out",
+        str(out),
+    )
+    assert described.returncode == 0, described.stderr
+    data = np.load(out)
+    assert data["descriptors"].shape[1] == 16 and np.all(np.isfinite(data["descriptors"]))
+    matched = run_module(
+        "uavloc",
+        "match",
+        "--model",
+        str(onnx_path),
+        "--map",
+        str(tiny_segment_root),
+        "--query",
+        str(tiny_segment_root),
+        "--k",
+        "3",
+        "--out",
+        str(tmp_path / "m.csv"),
+    )
+    assert matched.returncode == 0, matched.stderr
+    rows = np.loadtxt(tmp_path / "m.csv", skiprows=1)
+    assert rows.shape == (3 * len(data["descriptors"]), 5)
+    # Each segment queried against a map holding itself finds itself first, at distance 0.
+    first = rows[rows[:, 2] == 1]
+    assert np.all(first[:, 0] == first[:, 3]) and np.allclose(first[:, 4], 0, atol=1e-4)
+
+
+def test_export_refuses_a_checkpoint_of_another_family_and_a_missing_file(trained_run, tmp_path):
+    result = run_module(
+        "export",
+        "experiment=segmap_synth",
+        f"ckpt_path={tmp_path / 'none.ckpt'}",
+        f"paths.log_dir={trained_run}",
+    )
+    assert result.returncode == 2 and "no such checkpoint file" in result.stderr
+    bogus = tmp_path / "bogus.ckpt"
+    bogus.write_bytes(b"garbage")
+    result = run_module(
+        "export", "experiment=segmap_synth", f"ckpt_path={bogus}", f"paths.log_dir={trained_run}"
+    )
+    assert result.returncode == 2 and "not a readable checkpoint" in result.stderr
