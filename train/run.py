@@ -109,7 +109,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     if cfg.get("train", True):
         trainer.fit(task, datamodule=datamodule, ckpt_path=str(ckpt_path) if ckpt_path else None)
     metrics: dict[str, Any] = dict(trainer.callback_metrics)
-    best = getattr(trainer.checkpoint_callback, "best_model_path", "") or ""
+    monitored = [c for c in trainer.checkpoint_callbacks if getattr(c, "monitor", None)]
+    best = (monitored[0].best_model_path if monitored else "") or ""
     if cfg.get("test", False):
         fast = bool(cfg.trainer.get("fast_dev_run", False))
         trainer.test(task, datamodule=datamodule, ckpt_path=None if (fast or not best) else best)

@@ -1,4 +1,5 @@
 # Every entry is a Lightning callback; disable one with callbacks.<name>=null.
+# best.ckpt: the best value of ${monitor.metric} so far.
 model_checkpoint:
   _target_: pytorch_lightning.callbacks.ModelCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
@@ -6,9 +7,22 @@ model_checkpoint:
   monitor: ${monitor.metric}
   mode: ${monitor.mode}
   save_top_k: 1
-  save_last: true
-  # A crash loses at most this many epochs (or set every_n_train_steps for long epochs).
+  save_last: false
   every_n_epochs: 1
+  auto_insert_metric_name: false
+  enable_version_counter: false
+# last.ckpt: rewritten (atomically) at every interval whatever the metric did, so a crash or Ctrl-C
+# loses at most one interval and ckpt_path=last resumes. Lightning's own save_last only refreshes
+# last.ckpt when a top-k checkpoint was saved too, hence a second callback.
+last_checkpoint:
+  _target_: pytorch_lightning.callbacks.ModelCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  filename: last
+  monitor: null
+  save_top_k: 1
+  # Or every_n_train_steps=<n> (with every_n_epochs=null) for long epochs.
+  every_n_epochs: 1
+  every_n_train_steps: null
   auto_insert_metric_name: false
   enable_version_counter: false
 learning_rate_monitor:
@@ -20,8 +34,8 @@ progress_bar:
 model_summary:
   _target_: pytorch_lightning.callbacks.ModelSummary
   max_depth: 2
-epoch_seed:
-  _target_: train.callbacks.EpochSeed
+step_seed:
+  _target_: train.callbacks.StepSeed
   seed: ${seed}
 eval_plots:
   _target_: train.callbacks.EvalPlots

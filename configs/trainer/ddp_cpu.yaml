@@ -6,4 +6,5 @@ strategy: ddp
 accelerator: cpu
 devices: 2
 num_nodes: 1
-sync_batchnorm: true
+# SyncBatchNorm needs GPUs; on CPU each rank keeps its own statistics (DDP broadcasts rank 0's buffers).
+sync_batchnorm: false

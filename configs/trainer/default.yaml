@@ -14,3 +14,6 @@ deterministic: false
 # Our samplers (datasets/samplers.py) shard across ranks themselves and are seeded by epoch, which
 # keeps resume exact; Lightning must not replace them with its own DistributedSampler.
 use_distributed_sampler: false
+# Checkpoints are written to a temporary file beside the target and renamed (train/checkpoint_io.py).
+plugins:
+  - _target_: train.checkpoint_io.AtomicCheckpointIO

@@ -1,7 +1,7 @@
 """Callbacks every experiment can use; ``configs/callbacks/default.yaml`` selects them."""
 
-from train.callbacks.epoch_seed import EpochSeed
 from train.callbacks.eval_plots import EvalPlots
 from train.callbacks.rank_consistency import RankConsistencyCheck
+from train.callbacks.step_seed import StepSeed
 
-__all__ = ["EpochSeed", "EvalPlots", "RankConsistencyCheck"]
+__all__ = ["StepSeed", "EvalPlots", "RankConsistencyCheck"]
