@@ -12,6 +12,16 @@ import pytest
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = REPO_ROOT.parent / "shared" / "data"
 
+# Keyword arguments of a SegMap network small enough to export and run in well under a second.
+TINY_SEGMAP_NET = dict(
+    n_classes=5,
+    voxels=(8, 8, 4),
+    conv_channels=(4, 8, 8),
+    dense_units=32,
+    descriptor_dim=16,
+    decoder_channels=4,
+)
+
 # A SegMap network and data set small enough for a CPU training step in well under a second.
 TINY_SEGMAP = [
     "model.net.voxels=[8,8,4]",

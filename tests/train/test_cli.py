@@ -52,13 +52,12 @@ def test_every_experiment_runs_fast_dev_run(experiment, tmp_path, tiny_segment_r
     ],
 )
 def test_user_errors_are_one_line(args, message, tmp_path, tiny_segment_root):
-    result = run_module(
-        "train",
-        *args,
-        f"paths.log_dir={tmp_path}",
-        *TINY_SEGMAP[:-1] if args else [],
-        *([f"data.root={tiny_segment_root}"] if args and "data.root" not in " ".join(args) else []),
+    base = (
+        []
+        if not args
+        else [*TINY_SEGMAP, *([] if "data.root=" in " ".join(args) else [f"data.root={tiny_segment_root}"])]
     )
+    result = run_module("train", *args, f"paths.log_dir={tmp_path}", *base)
     assert result.returncode == 2, result.stderr[-2000:]
     lines = [line for line in result.stderr.strip().splitlines() if line.startswith("error:")]
     assert len(lines) == 1 and message in lines[0], result.stderr[-2000:]

@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from train.tasks.base import BaseTask
-from uavloc.metrics.retrieval import pair_distances, pair_roc_auc, retrieval_topk, roc_curve
+from uavloc.metrics.retrieval import pair_distances, pair_roc_auc, retrieval_topk, roc_curve, standardize
 
 
 def weighted_reconstruction_bce(
@@ -165,10 +165,3 @@ class SegMapTask(BaseTask):
         roc.tight_layout()
         hist.tight_layout()
         return {"roc": roc, "distance_histograms": hist}
-
-
-def standardize(features: np.ndarray) -> np.ndarray:
-    """Zero-mean unit-variance columns (the eigenvalue features have very different scales)."""
-    features = np.asarray(features, dtype=np.float64)
-    std = features.std(axis=0)
-    return (features - features.mean(axis=0)) / np.where(std > 1e-12, std, 1.0)

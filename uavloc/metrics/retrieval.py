@@ -92,3 +92,10 @@ def retrieval_topk(embeddings: np.ndarray, ids: np.ndarray, ks: tuple[int, ...] 
         within = hits & (rank_of_others <= k)
         result[k] = float(within.any(axis=1)[valid].mean())
     return result
+
+
+def standardize(features: np.ndarray) -> np.ndarray:
+    """Zero-mean unit-variance columns, so hand-made features of very different scales weigh alike in L2."""
+    features = np.asarray(features, dtype=np.float64)
+    std = features.std(axis=0)
+    return (features - features.mean(axis=0)) / np.where(std > 1e-12, std, 1.0)
