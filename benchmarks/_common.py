@@ -39,5 +39,5 @@ def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[objec
 
 def _fmt(value: object) -> str:
     if isinstance(value, float):
-        return f"{value:.3f}" if abs(value) < 1000 else f"{value:.0f}"
+        return f"{value:.3f}" if abs(value) < 10 else f"{value:.1f}" if abs(value) < 1000 else f"{value:.0f}"
     return str(value)
