@@ -2,6 +2,14 @@ _target_: pytorch_lightning.Trainer
 default_root_dir: ${paths.output_dir}
 min_epochs: 1
 max_epochs: 10
+# -1: no step limit (max_epochs decides).
+max_steps: -1
+# Fractions (float) or batch counts (int) per epoch; null = all.
+limit_train_batches: null
+limit_val_batches: null
+limit_test_batches: null
+accumulate_grad_batches: 1
+fast_dev_run: false
 accelerator: cpu
 devices: 1
 num_nodes: 1

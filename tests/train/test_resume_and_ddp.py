@@ -26,11 +26,15 @@ def _train(logs, root, run_name, *extra):
 
 def test_resume_from_last_equals_the_uninterrupted_run(tmp_path, tiny_segment_root):
     _train(tmp_path, tiny_segment_root, "straight", "trainer.max_epochs=2")
-    _train(tmp_path, tiny_segment_root, "resumed", "trainer.max_epochs=1")
-    _train(tmp_path, tiny_segment_root, "resumed", "trainer.max_epochs=2", "ckpt_path=last")
     straight = read_checkpoint(tmp_path / "train" / "straight" / "checkpoints" / "last.ckpt")
+    per_epoch = straight["global_step"] // 2
+    # The same 2-epoch run (same LR schedule), stopped after its first epoch, then resumed.
+    _train(tmp_path, tiny_segment_root, "resumed", "trainer.max_epochs=2", f"trainer.max_steps={per_epoch}")
+    stopped = read_checkpoint(tmp_path / "train" / "resumed" / "checkpoints" / "last.ckpt")
+    assert stopped["global_step"] == per_epoch
+    _train(tmp_path, tiny_segment_root, "resumed", "trainer.max_epochs=2", "ckpt_path=last")
     resumed = read_checkpoint(tmp_path / "train" / "resumed" / "checkpoints" / "last.ckpt")
-    assert straight["epoch"] == resumed["epoch"] == 1 and straight["global_step"] == resumed["global_step"]
+    assert straight["global_step"] == resumed["global_step"]
     for name, tensor in straight["state_dict"].items():
         assert torch.equal(tensor, resumed["state_dict"][name]), f"{name} differs after resume"
 
