@@ -4,8 +4,8 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
-# Debian packages the project needs at run time (headless EGL/GL for the renderer once it lands).
-APT_PACKAGES ?=
+# Debian packages the project needs at run time (headless EGL/GL for uavloc.render).
+APT_PACKAGES ?= libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgbm1
 # Demo knobs: minutes of CPU training are set by the epoch count.
 DEMO_EPOCHS ?= 12
 DEMO_RUN    ?= demo
