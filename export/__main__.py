@@ -47,6 +47,8 @@ def export(cfg: DictConfig) -> Path:
 
 @hydra.main(version_base="1.3", config_path="../configs", config_name="export")
 def main(cfg: DictConfig) -> None:
+    for noisy in ("onnxscript", "onnx_ir"):  # per-pass INFO lines of the torch.export-based exporter
+        logging.getLogger(noisy).setLevel(logging.WARNING)
     run_cli(export, cfg)
 
 
