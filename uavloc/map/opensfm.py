@@ -116,7 +116,7 @@ def opensfm_R_cw(
     """OpenSfM axis-angle ``R_cw`` (topocentric frame at the reference) -> ``R_cw`` of ``frame``'s ENU."""
     R_sfm = so3_exp(np.asarray(rotation, dtype=np.float64))
     R_frame_ref = frame.R_enu_enulocal(np.radians(ref_lat_deg), np.radians(ref_lon_deg))
-    return R_sfm @ R_frame_ref
+    return R_sfm @ R_frame_ref.T  # x_ref = R_frame_ref^T x_frame
 
 
 def read_opensfm_shots(

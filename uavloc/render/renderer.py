@@ -143,14 +143,15 @@ class Renderer:
         """Release every GL object and the context (idempotent)."""
         if self._closed:
             return
-        for handle in list(self._handles.values()):
-            self.release_scene(handle)
-        for t in self._targets.values():
-            for obj in t.objects:
-                obj.release()
-        self._targets.clear()
-        self._prog_tex.release()
-        self._prog_col.release()
+        with self.ctx:
+            for handle in list(self._handles.values()):
+                self.release_scene(handle)
+            for t in self._targets.values():
+                for obj in t.objects:
+                    obj.release()
+            self._targets.clear()
+            self._prog_tex.release()
+            self._prog_col.release()
         self.ctx.release()
         self._closed = True
 
@@ -204,6 +205,10 @@ class Renderer:
     def load_scene(self, scene: Scene) -> SceneHandle:
         """Upload ``scene`` (once; drawables added later are uploaded on the next call or render)."""
         self._check_open()
+        with self.ctx:  # make this renderer's context current (several renderers may share a thread)
+            return self._load_scene(scene)
+
+    def _load_scene(self, scene: Scene) -> SceneHandle:
         if isinstance(scene, SceneHandle):
             scene = scene.scene
         if not isinstance(scene, Scene):
@@ -245,14 +250,15 @@ class Renderer:
             handle = self._handles.get(handle)
             if handle is None:
                 return
-        if handle.released:
+        if handle.released or self._closed:
             return
-        for g in handle.items:
-            g.vao.release()
-            for b in g.buffers:
-                b.release()
-        for t in handle.textures:
-            t.release()
+        with self.ctx:
+            for g in handle.items:
+                g.vao.release()
+                for b in g.buffers:
+                    b.release()
+            for t in handle.textures:
+                t.release()
         handle.released = True
         self._handles.pop(handle.scene, None)
 
@@ -275,6 +281,10 @@ class Renderer:
         pinhole image and remaps it (``distortion.py``), ``'ignore'`` renders with K alone, ``'error'`` refuses.
         """
         self._check_open()
+        with self.ctx:  # make this renderer's context current (several renderers may share a thread)
+            return self._render(scene, camera, T_cw, object_poses, near, far, ids, distortion)
+
+    def _render(self, scene, camera, T_cw, object_poses, near, far, ids, distortion) -> RenderOutput:
         if not isinstance(camera, PinholeCamera):
             raise InputError(f"camera must be a uavloc.geometry.PinholeCamera, got {type(camera).__name__}")
         T_cw = _check_pose(T_cw, "T_cw")
@@ -286,7 +296,7 @@ class Renderer:
         if distortion not in ("remap", "ignore", "error"):
             raise InputError(f"distortion must be 'remap', 'ignore' or 'error', got {distortion!r}")
         handle = scene if isinstance(scene, SceneHandle) and scene.released is False else None
-        handle = self.load_scene(scene if handle is None else handle.scene)
+        handle = self._load_scene(scene if handle is None else handle.scene)
         self._check_inside(handle, T_cw, far)
         poses = {}
         for k, T in (object_poses or {}).items():
