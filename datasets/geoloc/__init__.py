@@ -1,0 +1,1 @@
+"""Geo-localization sequences (PiLoT/UAVD4L-compatible): pose convention, manifest, writer, reader, training samples."""
