@@ -69,8 +69,13 @@ def export_onnx(
     proto = _trace(module, example, spec, opset, dynamo)
     onnx.checker.check_model(proto, full_check=True)
     # Fresh inputs of another batch size: catches a batch axis that was baked in at trace time.
-    batch = parity_batch_size if spec.dynamic_batch else trace_batch_size
-    parity = check_parity(module, proto, spec, net.random_export_inputs(batch, generator))
+    if hasattr(net, "parity_inputs"):
+        parity_inputs = net.parity_inputs(generator)
+    else:
+        parity_inputs = net.random_export_inputs(
+            parity_batch_size if spec.dynamic_batch else trace_batch_size, generator
+        )
+    parity = check_parity(module, proto, spec, parity_inputs)
     metadata = ModelMetadata(
         family=spec.family,
         model_name=model_name,
@@ -106,12 +111,22 @@ def _trace(module: nn.Module, example: tuple[torch.Tensor, ...], spec: ExportSpe
     kwargs: dict = dict(
         input_names=input_names, output_names=output_names, opset_version=opset, dynamo=dynamo
     )
-    if spec.dynamic_batch:
-        if dynamo:
-            batch = torch.export.Dim("batch", min=1, max=65536)
-            kwargs["dynamic_shapes"] = tuple({0: batch} for _ in example)
-        else:
-            kwargs["dynamic_axes"] = {name: {0: "batch"} for name in input_names + output_names}
+    axes = spec.dynamic_axes
+    if axes is None:
+        axes = {name: {0: "batch"} for name in input_names} if spec.dynamic_batch else {}
+    if axes and dynamo:
+        dims: dict[str, object] = {}
+        for name in sorted({n for a in axes.values() for n in a.values()}):
+            k = int(spec.axis_multiples.get(name, 1))
+            dims[name] = (
+                k * torch.export.Dim(f"{name}_div{k}", min=1) if k > 1 else torch.export.Dim(name, min=1)
+            )
+        kwargs["dynamic_shapes"] = tuple(
+            {axis: dims[dim] for axis, dim in axes.get(name, {}).items()} or None for name in input_names
+        )
+    elif axes:
+        out_axes = {t.name: {i: d for i, d in enumerate(t.shape) if isinstance(d, str)} for t in spec.outputs}
+        kwargs["dynamic_axes"] = {**axes, **{name: a for name, a in out_axes.items() if a}}
     with torch.no_grad():
         if dynamo:
             return torch.onnx.export(module, example, None, external_data=False, **kwargs).model_proto

@@ -23,6 +23,10 @@ class ExportSpec:
     inputs: list[TensorSpec]
     outputs: list[TensorSpec]
     dynamic_batch: bool = True
+    # Dynamic axes beyond the batch: {input name: {axis: dim name}}; None = axis 0 of every input.
+    dynamic_axes: dict[str, dict[int, str]] | None = None
+    # Dims that must stay multiples of k (e.g. image sides of a stride-8 network): {dim name: k}.
+    axis_multiples: dict[str, int] = field(default_factory=dict)
     atol: float = 1e-4
     rtol: float = 1e-3
     class_names: list[str] = field(default_factory=list)
@@ -45,5 +49,8 @@ class ExportableModel(Protocol):
         ...
 
     def random_export_inputs(self, batch_size: int, generator: torch.Generator) -> tuple[torch.Tensor, ...]:
-        """Fresh random inputs in the valid range, for tracing and the parity check."""
+        """Fresh random inputs in the valid range, for tracing and the parity check.
+
+        A model may also define ``parity_inputs(generator)`` to check other dynamic sizes than the batch.
+        """
         ...
