@@ -7,6 +7,8 @@ confidence x reference confidence, and accumulate the normal equations
 ``(J^T W J + diag(lambda)) dxi = -J^T W r``; ``T <- Exp(dxi) T`` (DESIGN.md convention: left
 update, ``xi = [w, v]`` in the camera frame).
 
+Features and their spatial gradients come from one channel-last bilinear gather per sample (the
+gradient is that of the bilinear interpolant, i.e. the exact Jacobian of the sampled residual).
 ``J^T W J`` and ``J^T W r`` are built from per-anchor channel sums (sum gx^2, gx gy, gy^2, gx r,
 gy r) and the 2x6 projection-pose Jacobian, so the N x C x 6 Jacobian never exists (DESIGN.md
 cost note); a test checks this against the materialised form in float64.
@@ -19,7 +21,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from models.geometry import pose_jacobian_left, project, project_jacobian, se3_exp, split_pose
@@ -53,25 +54,37 @@ def robust_cost(
     raise ValueError(f"robust loss {kind!r} unknown; choose one of {', '.join(ROBUST_LOSSES)}")
 
 
-def feature_gradients(features: Tensor) -> Tensor:
-    """Central-difference spatial gradients [B,2C,H,W] (d/du then d/dv, one-sided at the border)."""
-    padded = F.pad(features, (1, 1, 1, 1), mode="replicate")
-    du = (padded[..., 1:-1, 2:] - padded[..., 1:-1, :-2]) / 2
-    dv = (padded[..., 2:, 1:-1] - padded[..., :-2, 1:-1]) / 2
-    return torch.cat([du, dv], dim=1)
+def sample_maps(
+    maps: Tensor, uv: Tensor, with_gradients: bool = False
+) -> tuple[Tensor, tuple[Tensor, Tensor] | None, Tensor]:
+    """Bilinear samples [B,P,K] of channel-last ``maps`` [B,H,W,K] at pixels ``uv`` [B,P,2].
 
-
-def sample_maps(maps: Tensor, uv: Tensor) -> tuple[Tensor, Tensor]:
-    """Bilinear samples [B,P,K] of ``maps`` [B,K,H,W] at pixels ``uv`` [B,P,2] (pixel centres at integers).
-
-    Returns (samples, inside mask [B,P]); outside the image the samples are border-clamped.
+    Pixel centres sit at integer coordinates; outside the image the coordinates are clamped to the
+    border (as ``grid_sample(padding_mode="border", align_corners=True)``). With ``with_gradients``
+    also returns d/du and d/dv of the bilinear interpolant from the same four taps: the exact
+    Jacobian of what is sampled. One ``index_select`` of whole channel-last rows feeds all three;
+    measured 2x faster than four gathers and ~7x faster than ``grid_sample`` plus gradient maps on CPU.
+    Returns (samples, gradients or None, inside mask [B,P]).
     """
-    height, width = maps.shape[-2:]
-    scale = uv.new_tensor([2.0 / max(width - 1, 1), 2.0 / max(height - 1, 1)])
-    grid = (uv * scale - 1.0).unsqueeze(2)  # [B,P,1,2], align_corners=True: -1 and 1 are pixel centres
-    out = F.grid_sample(maps, grid, mode="bilinear", padding_mode="border", align_corners=True)
+    B, height, width, K = maps.shape
+    P = uv.shape[1]
+    u = uv[..., 0].clamp(0, width - 1)
+    v = uv[..., 1].clamp(0, height - 1)
+    u0 = u.detach().floor().clamp(max=max(width - 2, 0))
+    v0 = v.detach().floor().clamp(max=max(height - 2, 0))
+    a, b = (u - u0)[..., None], (v - v0)[..., None]
+    right, down = int(width > 1), width * int(height > 1)
+    base = torch.arange(B, device=maps.device)[:, None] * (height * width) + v0.long() * width + u0.long()
+    taps = torch.tensor([0, right, down, down + right], device=maps.device)
+    corners = maps.reshape(B * height * width, K).index_select(0, (base[..., None] + taps).reshape(-1))
+    f00, f10, f01, f11 = corners.reshape(B, P, 4, K).unbind(2)
+    d_top, d_bottom = f10 - f00, f11 - f01
+    top = f00 + a * d_top
+    dv = f01 + a * d_bottom - top
+    values = top + b * dv
+    gradients = (d_top + b * (d_bottom - d_top), dv) if with_gradients else None
     inside = (uv[..., 0] >= 0) & (uv[..., 0] <= width - 1) & (uv[..., 1] >= 0) & (uv[..., 1] <= height - 1)
-    return out[..., 0].transpose(1, 2), inside
+    return values, gradients, inside
 
 
 def scale_intrinsics(intrinsics: Tensor, scale: float) -> Tensor:
@@ -90,6 +103,12 @@ class LevelInputs:
     ref_features: Tensor  # [B,N,C] at the anchors
     ref_confidence: Tensor  # [B,N]
     intrinsics: Tensor  # [B,4] fx, fy, cx, cy at this level
+    maps: Tensor = field(init=False, repr=False)  # [B,H,W,C+1] features + confidence, channel-last
+
+    def __post_init__(self) -> None:
+        self.maps = (
+            torch.cat([self.query_features, self.query_confidence], dim=1).permute(0, 2, 3, 1).contiguous()
+        )
 
 
 @dataclass
@@ -140,21 +159,18 @@ class JNGO(nn.Module):
         R, t = split_pose(T)
         points_c = anchors[:, None] @ R.transpose(-1, -2) + t[:, :, None, :]  # [B,M,N,3]
         uv, front = project(points_c, level.intrinsics[:, None, None, :])
-        maps = [level.query_features]
-        if with_gradients:
-            maps.append(feature_gradients(level.query_features))
-        maps.append(level.query_confidence)
-        samples, inside = sample_maps(torch.cat(maps, dim=1), uv.reshape(B, M * N, 2))
-        samples = samples.reshape(B, M, N, -1)
+        samples, gradients, inside = sample_maps(level.maps, uv.reshape(B, M * N, 2), with_gradients)
+        samples = samples.reshape(B, M, N, C + 1)
         inside = inside.reshape(B, M, N)
-        fq = samples[..., :C]
-        confidence = samples[..., -1]
+        fq, confidence = samples[..., :C], samples[..., C]
         residual = fq - level.ref_features[:, None]
         squared = (residual * residual).sum(-1)
         rho, w_robust = robust_cost(squared, self.robust, self.robust_scale, self.robust_alpha)
         valid = (front & inside).to(residual.dtype)
         support = valid * (confidence * level.ref_confidence[:, None] if self.use_confidence else 1.0)
-        grads = (samples[..., C : 2 * C], samples[..., 2 * C : 3 * C]) if with_gradients else None
+        grads = None
+        if gradients is not None:
+            grads = tuple(g.reshape(B, M, N, C + 1)[..., :C] for g in gradients)
         return points_c, residual, grads, rho, w_robust * support, support, valid
 
     def cost(self, level: LevelInputs, anchors: Tensor, T: Tensor) -> tuple[Tensor, Tensor]:

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from models.geometry import project, se3_exp, split_pose
-from models.lm import JNGO, LevelInputs, feature_gradients, robust_cost, sample_maps, scale_intrinsics
+from models.lm import JNGO, LevelInputs, robust_cost, sample_maps, scale_intrinsics
 from models.pose_sampling import recenter, rotation_aware_hypotheses, sample_anchors
 
 
@@ -164,7 +164,7 @@ def test_gradient_equals_autograd_on_a_linear_feature_map():
     R, t = split_pose(T_xi)
     points_c = anchors[:, None] @ R.transpose(-1, -2) + t[:, :, None, :]
     uv, _ = project(points_c, K[:, None, None, :])
-    fq, inside = sample_maps(feats, uv.reshape(1, -1, 2))
+    fq, _, inside = sample_maps(feats.permute(0, 2, 3, 1), uv.reshape(1, -1, 2))
     assert inside.all()
     r = fq.reshape(1, 1, N, C) - level.ref_features[:, None]
     (grad,) = torch.autograd.grad(0.5 * (r * r).sum(), xi)
@@ -237,13 +237,6 @@ def test_unrolled_lm_is_differentiable_in_features_and_damping():
     assert torch.isfinite(lm.log_damping.grad).all()
 
 
-def test_feature_gradients_are_central_differences():
-    x = torch.arange(5.0)[None, None, None, :] ** 2 * torch.ones(1, 1, 3, 1)
-    g = feature_gradients(x)
-    torch.testing.assert_close(g[0, 0, 1, 1:4], torch.tensor([2.0, 4.0, 6.0]))
-    torch.testing.assert_close(g[0, 1], torch.zeros(3, 5))
-
-
 def test_rotation_aware_hypotheses_keep_the_centre_and_rotate_about_the_right_axes():
     T = look_down_pose([5.0, 6.0, 400.0], yaw=0.4)[None]
     hyps = rotation_aware_hypotheses(T, (0.0, 5.0), (0.0, -3.0), ((0, 0, 0), (1.0, 2.0, 3.0)))
@@ -275,6 +268,32 @@ def test_anchors_reproject_to_their_pixels_and_recentering_preserves_projection(
         shifted @ R2.transpose(-1, -2) + t2[:, None], points @ R.transpose(-1, -2) + t[:, None]
     )
     assert shifted.abs().max() < 1e3 < origin.abs().max()
+
+
+def test_channel_last_sampling_equals_grid_sample():
+    gen = torch.Generator().manual_seed(5)
+    maps = torch.randn(2, 7, 9, 11, generator=gen, requires_grad=True)
+    uv = torch.rand(2, 300, 2, generator=gen) * torch.tensor([13.0, 11.0]) - 1.0  # some outside the image
+    got, (du, dv), inside = sample_maps(maps.permute(0, 2, 3, 1), uv, with_gradients=True)
+    grid = (uv * torch.tensor([2.0 / 10, 2.0 / 8]) - 1).unsqueeze(2)
+    want = torch.nn.functional.grid_sample(
+        maps, grid, mode="bilinear", padding_mode="border", align_corners=True
+    )
+    torch.testing.assert_close(got, want[..., 0].transpose(1, 2), rtol=1e-12, atol=1e-12)
+    assert inside.float().mean() < 1.0
+    # The returned gradients are those of the interpolant: compare with autograd w.r.t. uv (inside only).
+    uv_var = uv.clone().requires_grad_(True)
+    values, _, _ = sample_maps(maps.detach().permute(0, 2, 3, 1), uv_var)
+    weights = torch.randn(values.shape, generator=gen)
+    (g_uv,) = torch.autograd.grad((values * weights).sum(), uv_var)
+    torch.testing.assert_close(
+        g_uv[..., 0][inside], (du.detach() * weights).sum(-1)[inside], rtol=1e-10, atol=1e-10
+    )
+    torch.testing.assert_close(
+        g_uv[..., 1][inside], (dv.detach() * weights).sum(-1)[inside], rtol=1e-10, atol=1e-10
+    )
+    got.sum().backward()
+    assert torch.isfinite(maps.grad).all()
 
 
 @pytest.mark.parametrize("bad", [dict(robust="hubr"), dict(damping_init=-1.0)])
