@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import PinholeCamera
-from ..map.tiles import boxes_in_frustum, frustum_planes
+from ..map.frustum import box_distance, boxes_in_frustum, frustum_planes
 from .context import create_egl_context
 from .distortion import DistortionRemap
 from .projection import gl_projection, model_view
@@ -65,6 +65,7 @@ class SceneHandle:
     static: np.ndarray = field(default_factory=lambda: np.zeros(0, np.intp))
     static_lo: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     static_hi: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    lod_err: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)))  # [static, levels], inf-padded
     bounds: tuple[np.ndarray, np.ndarray] | None = None
     released: bool = False
 
@@ -102,7 +103,10 @@ class Renderer:
     """Headless renderer; ``width, height`` size the first framebuffer (other camera sizes get their own).
 
     ``anisotropy`` caps anisotropic filtering (clamped to the driver's maximum; 1 disables it),
-    ``background`` is the RGB of pixels where nothing was drawn.
+    ``background`` is the RGB of pixels where nothing was drawn. ``lod_error_px > 0`` turns on terrain
+    levels of detail: each visible tile is drawn at the coarsest level whose height error, seen from
+    its nearest point, projects to at most that many pixels (skirts hide the cracks between levels);
+    0 (the default) draws every DSM cell, so depth is exactly the full-resolution surface.
     """
 
     def __init__(
@@ -114,6 +118,7 @@ class Renderer:
         anisotropy: float = 8.0,
         background: tuple[int, int, int] = (0, 0, 0),
         device_index: int | None = None,
+        lod_error_px: float = 0.0,
     ) -> None:
         if backend != "egl":
             raise InputError(f"backend must be 'egl' (headless, no display server), got {backend!r}")
@@ -129,6 +134,9 @@ class Renderer:
         if bg.shape != (3,) or not np.all((bg >= 0) & (bg <= 255)):
             raise InputError(f"background must be 3 ints in 0..255, got {background!r}")
         self.background = tuple(int(v) for v in bg)
+        if not (math.isfinite(float(lod_error_px)) and float(lod_error_px) >= 0):
+            raise InputError(f"lod_error_px must be >= 0 pixels (0 = full resolution), got {lod_error_px!r}")
+        self.lod_error_px = float(lod_error_px)
         self._prog_tex = self.ctx.program(vertex_shader=VERTEX_TEXTURED, fragment_shader=FRAGMENT_TEXTURED)
         self._prog_col = self.ctx.program(vertex_shader=VERTEX_COLOURED, fragment_shader=FRAGMENT_COLOURED)
         self._prog_tex["u_tex"].value = 0
@@ -241,6 +249,12 @@ class Renderer:
         handle.static = np.array(static, dtype=np.intp)
         handle.static_lo = np.array([handle.items[i].drawable.lo for i in static]).reshape(-1, 3)
         handle.static_hi = np.array([handle.items[i].drawable.hi for i in static]).reshape(-1, 3)
+        n_lev = max([len(handle.items[i].drawable.lods or ()) for i in static] + [1])
+        handle.lod_err = np.full((len(static), n_lev), np.inf)
+        handle.lod_err[:, 0] = 0.0
+        for row, i in enumerate(static):
+            for k, lod in enumerate(handle.items[i].drawable.lods or ()):
+                handle.lod_err[row, k] = lod[3]
         handle.bounds = scene.bounds() if static else None
         return handle
 
@@ -342,10 +356,20 @@ class Renderer:
         ctx.disable(self._mgl.CULL_FACE | self._mgl.BLEND)
         P = gl_projection(camera, near, far)
         planes = frustum_planes(camera, T_cw, near, far)
-        draw = []
+        centre = -T_cw[:3, :3].T @ T_cw[:3, 3]
+        draw, skirts = [], False
         if len(handle.static):
-            vis = boxes_in_frustum(handle.static_lo, handle.static_hi, planes)
-            draw = [(handle.items[i], None) for i in handle.static[vis]]
+            vis = np.flatnonzero(boxes_in_frustum(handle.static_lo, handle.static_hi, planes))
+            dist = np.maximum(box_distance(handle.static_lo[vis], handle.static_hi[vis], centre), near)
+            level = np.zeros(len(vis), np.intp)
+            if self.lod_error_px > 0:
+                allowed = self.lod_error_px * dist / max(camera.fx, camera.fy)
+                level = np.cumprod(handle.lod_err[vis] <= allowed[:, None], axis=1).sum(axis=1) - 1
+                skirts = bool(level.max(initial=0) > 0)
+            order = np.argsort(
+                dist, kind="stable"
+            )  # front to back: the depth test rejects hidden fragments early
+            draw = [(handle.items[handle.static[vis[k]]], None, int(level[k])) for k in order]
         for g in handle.items:
             d = g.drawable
             if d.dynamic and d.instance_id in poses:
@@ -353,19 +377,27 @@ class Renderer:
                 corners = d.lo + _BOX_CORNERS * (d.hi - d.lo)
                 cw = corners @ T_wo[:3, :3].T + T_wo[:3, 3]
                 if boxes_in_frustum(cw.min(0), cw.max(0), planes)[0]:
-                    draw.append((g, T_wo))
+                    draw.append((g, T_wo, 0))
         bound_tex = None
-        for g, T_wo in draw:
+        for g, T_wo, lev in draw:
             d = g.drawable
             MV = model_view(T_cw, d.origin, T_wo)
             prog = self._prog_tex if g.textured else self._prog_col
             prog["u_mvp"].write((P @ MV).T.astype(np.float32).tobytes())
-            prog["u_zrow"].write(MV[2].astype(np.float32).tobytes())
+            zrow = prog.get("u_zrow", None)
+            if zrow is not None:
+                zrow.write(MV[2].astype(np.float32).tobytes())
             prog["u_id"].value = float(d.instance_id + 1)
             if g.textured and bound_tex != g.texture:
                 handle.textures[g.texture].use(0)
                 bound_tex = g.texture
-            g.vao.render(self._mgl.TRIANGLES)
+            if d.lods:
+                first, n_surface, n_skirt, _ = d.lods[lev]
+                g.vao.render(
+                    self._mgl.TRIANGLES, vertices=n_surface + (n_skirt if skirts else 0), first=first
+                )
+            else:
+                g.vao.render(self._mgl.TRIANGLES)
         rgb = np.empty((H, W, 3), np.uint8)
         fbo.read_into(rgb, components=3, attachment=0, alignment=1)
         depth = np.empty((H, W), np.float32)

@@ -40,6 +40,8 @@ class Drawable:
     hi: np.ndarray
     name: str = ""
     repeat: bool = False
+    # levels of detail of a terrain tile: (first index, surface index count, skirt index count, error_m)
+    lods: list[tuple[int, int, int, float]] | None = None
 
 
 class Scene:
@@ -63,9 +65,16 @@ class Scene:
             tex = scene._add_texture(geomap.ortho)
             for t in terrain_tiles(geomap, tile_cells):
                 name = f"terrain r{t.rows[0]} c{t.cols[0]}"
-                scene.drawables.append(
-                    Drawable(t.origin, t.positions, t.indices, t.uv, None, tex, 0, False, t.lo, t.hi, name)
+                parts, lods, first = [], [], 0
+                for lv in t.levels:
+                    parts += [lv.indices, lv.skirt]
+                    lods.append((first, lv.indices.size, lv.skirt.size, lv.error_m))
+                    first += lv.indices.size + lv.skirt.size
+                idx = np.concatenate([p.reshape(-1, 3) for p in parts]).astype(np.uint32)
+                d = Drawable(
+                    t.origin, t.positions, idx, t.uv, None, tex, 0, False, t.lo, t.hi, name, lods=lods
                 )
+                scene.drawables.append(d)
         for mesh in geomap.meshes:
             scene.add_mesh(mesh)
         return scene

@@ -179,3 +179,31 @@ def test_two_renderers_in_one_thread_do_not_disturb_each_other(renderer):
     last = renderer.render(scene, CAM, NADIR, object_poses=pose, ids=True)
     for out in (second, again, last):
         assert np.array_equal(out.ids, first.ids) and np.array_equal(out.depth, first.depth)
+
+
+def test_levels_of_detail_keep_coverage_and_bound_the_error():
+    gm = hill_map(n=257, res=2.0)
+    scene = Scene.from_geomap(gm, tile_cells=32)
+    cam = PinholeCamera(128, 96, 80.0, 80.0, 63.5, 47.5)
+    T_cw = look_at((-150.0, -220.0, 160.0), (20.0, 30.0, 0.0))
+    with Renderer(128, 96) as exact, Renderer(128, 96, lod_error_px=1.0) as lod:
+        a = exact.render(scene, cam, T_cw)
+        b = lod.render(scene, cam, T_cw)
+        flat = Scene.from_geomap(
+            GeoMap.from_arrays(FRAME, np.full((257, 257), 3.0), -256.0, 256.0, 2.0), tile_cells=32
+        )
+        fa, fb = exact.render(flat, cam, T_cw), lod.render(flat, cam, T_cw)
+    assert not np.array_equal(a.depth, b.depth)  # coarser levels were used
+    # no cracks: the same pixels are covered, except for a sliver at the map's outer edge
+    assert np.mean((a.depth > 0) != (b.depth > 0)) < 0.002
+    both = (a.depth > 0) & (b.depth > 0)
+    rel = np.abs(a.depth[both] - b.depth[both]) / a.depth[both]
+    assert np.median(rel) < 1e-3 and np.percentile(rel, 99) < 0.02
+    # a plane is exact at every level, so LOD changes its depth only at rounding level
+    assert np.array_equal(fa.depth > 0, fb.depth > 0)
+    assert np.abs(fa.depth - fb.depth).max() < 1e-3
+
+
+def test_bad_lod_setting():
+    with pytest.raises(InputError, match="lod_error_px"):
+        Renderer(8, 8, lod_error_px=-1.0)
