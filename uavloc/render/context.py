@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import logging
+import os
+import sys
 
 from ..errors import UavlocError
 
@@ -11,6 +15,25 @@ __all__ = ["EGL_PACKAGES", "create_egl_context"]
 log = logging.getLogger("uavloc.render")
 
 EGL_PACKAGES = "libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgbm1"
+
+# Libraries that bundle their own LLVM and segfault when imported after Mesa's llvmpipe has loaded
+# its libLLVM into the process (seen with triton 3.8 vs Mesa 22.3 / LLVM 15: `import triton` after the
+# first EGL context crashes; the other order works). torch imports triton lazily (torch.compile, some
+# torch.onnx paths), so a process that renders and then trains or exports would crash. Importing them
+# first, when installed, avoids it; set UAVLOC_NO_LLVM_PRELOAD=1 to skip.
+_LLVM_USERS = ("triton",)
+
+
+def _preload_llvm_users() -> None:
+    if os.environ.get("UAVLOC_NO_LLVM_PRELOAD"):
+        return
+    for name in _LLVM_USERS:
+        if name in sys.modules or importlib.util.find_spec(name) is None:
+            continue
+        try:
+            importlib.import_module(name)
+        except Exception as exc:  # a broken optional install must not stop rendering
+            log.debug("preloading %s failed: %s", name, exc)
 
 
 def create_egl_context(device_index: int | None = None, require: int = 330):
@@ -24,6 +47,7 @@ def create_egl_context(device_index: int | None = None, require: int = 330):
         raise UavlocError(
             "the renderer needs moderngl: pip install moderngl (it is a uavloc dependency)"
         ) from None
+    _preload_llvm_users()
     kwargs = {"backend": "egl", "require": require}
     if device_index is not None:
         kwargs["device_index"] = int(device_index)

@@ -207,3 +207,24 @@ def test_levels_of_detail_keep_coverage_and_bound_the_error():
 def test_bad_lod_setting():
     with pytest.raises(InputError, match="lod_error_px"):
         Renderer(8, 8, lod_error_px=-1.0)
+
+
+def test_a_renderer_then_triton_in_one_process_does_not_crash():
+    """triton bundles LLVM; imported after Mesa's llvmpipe it segfaulted. The renderer preloads it."""
+    import importlib.util
+    import subprocess
+    import sys
+
+    if importlib.util.find_spec("triton") is None:
+        pytest.skip("triton is not installed")
+    code = (
+        "from uavloc.render import Renderer, Scene\n"
+        "from uavloc.geometry import PinholeCamera\n"
+        "import numpy as np\n"
+        "r = Renderer(8, 8)\n"
+        "r.render(Scene(), PinholeCamera(8, 8, 8.0, 8.0, 3.5, 3.5), np.eye(4))\n"
+        "import triton\n"
+        "print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", (out.returncode, out.stderr[-500:])
