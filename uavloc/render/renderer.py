@@ -7,7 +7,11 @@ model-view in float64 around its origin (so float32 sees camera-relative metres 
 reads back: ``rgb`` uint8, ``depth`` float32 camera-space z in metres written by the fragment shader
 into an R32F target (0 = nothing drawn; the 24-bit depth buffer only resolves visibility), and
 ``ids`` int32 (``instance_id``, -1 = nothing drawn). No multisampling, no blending: the output is a
-deterministic function of the inputs (bit-identical across runs on one driver).
+deterministic function of the inputs (bit-identical across runs on one driver). Every call makes
+the renderer's own context current, so several renderers can share a thread; a GL context does not
+survive ``fork``: create one renderer per process (e.g. lazily in each data-loader worker).
+Optional terrain levels of detail (``lod_error_px``) trade a bounded sub-pixel geometric error for
+far fewer triangles on large or distant terrain (see ``uavloc.map.tiles``).
 """
 
 from __future__ import annotations
@@ -366,9 +370,8 @@ class Renderer:
                 allowed = self.lod_error_px * dist / max(camera.fx, camera.fy)
                 level = np.cumprod(handle.lod_err[vis] <= allowed[:, None], axis=1).sum(axis=1) - 1
                 skirts = bool(level.max(initial=0) > 0)
-            order = np.argsort(
-                dist, kind="stable"
-            )  # front to back: the depth test rejects hidden fragments early
+            # front to back, so the depth test can reject hidden fragments early
+            order = np.argsort(dist, kind="stable")
             draw = [(handle.items[handle.static[vis[k]]], None, int(level[k])) for k in order]
         for g in handle.items:
             d = g.drawable

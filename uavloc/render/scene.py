@@ -9,7 +9,6 @@ matrix from ``object_poses[instance_id]`` (not drawn when their id has no pose).
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,8 +19,6 @@ from ..map.mesh import TexturedMesh
 from ..map.tiles import terrain_tiles
 
 __all__ = ["Drawable", "Scene"]
-
-_uids = itertools.count(1)
 
 
 @dataclass(eq=False)
@@ -48,7 +45,6 @@ class Scene:
     """Terrain tiles + meshes. Build with :meth:`from_geomap` and/or :meth:`add_mesh`."""
 
     def __init__(self) -> None:
-        self.uid = next(_uids)
         self.drawables: list[Drawable] = []
         self.textures: list[np.ndarray] = []
 
