@@ -163,8 +163,10 @@ class SequenceWriter:
         camera: PinholeCamera | None = None,
         targets: list[str] | None = None,
         tracks: list[str] | None = None,
+        extra: dict[str, Any] | None = None,
     ) -> None:
-        """Write one frame; ``targets``/``tracks`` are preformatted lines (see `target_lines`)."""
+        """Write one frame; ``targets``/``tracks`` are preformatted lines (see `target_lines`); ``extra``
+        (JSON) is kept for `on_finalize` of subclasses that write more files."""
         if self.complete:
             return
         if name not in self.names:
@@ -189,6 +191,7 @@ class SequenceWriter:
             "targets": list(targets or []),
             "tracks": list(tracks or []),
             "depth_out_of_range": over,
+            "extra": extra,
         }
         write_json_atomic(paths["sidecar"], side)
         write_bytes_atomic(paths["image"], encode_image(rgb, self.image_format, self.jpeg_quality))
@@ -219,6 +222,7 @@ class SequenceWriter:
             with atomic_text_file(self.folder / "tracks.txt") as fh:
                 fh.write("# name target_id kind x y z lon lat alt heading_deg\n")
                 fh.writelines(line + "\n" for s in sides for line in s["tracks"])
+        self.on_finalize(sides)
         manifest = dict(self.manifest)
         manifest["complete"] = True
         manifest["depth_out_of_range"] = int(sum(s["depth_out_of_range"] for s in sides))
@@ -226,6 +230,9 @@ class SequenceWriter:
         shutil.rmtree(self.folder / SIDECARS, ignore_errors=True)
         self.complete = True
         return self.folder
+
+    def on_finalize(self, sides: list[dict[str, Any]]) -> None:
+        """Hook: write extra files from the per-frame sidecars (before the manifest is completed)."""
 
 
 def target_lines(

@@ -287,18 +287,28 @@ def clean_with_sky(rgb: np.ndarray, depth: np.ndarray, camera: PinholeCamera, T_
 
 
 def to_infrared(
-    rgb: np.ndarray, rng: np.random.Generator, blur_px: float = 0.8, noise: float = 0.02
+    rgb: np.ndarray,
+    rng: np.random.Generator,
+    blur_px: float = 0.8,
+    noise: float = 0.015,
+    depth: np.ndarray | None = None,
+    sky_level: float = 0.05,
 ) -> np.ndarray:
     """An IR-like grey image (LandNet's FLIR camera): vegetation and water cool (dark), pavement and
-    roofs warm (bright), a little blur, fixed-pattern column noise and temporal noise; 3 equal channels."""
+    roofs warm (bright), a cold sky (where ``depth`` is 0), a little blur, faint fixed-pattern column
+    noise and temporal noise; 3 equal channels."""
     J = rgb.astype(np.float32) / 255.0
     r, g, b = J[..., 0], J[..., 1], J[..., 2]
     green = np.clip(g - 0.5 * (r + b), 0, 1)
     blue = np.clip(b - 0.5 * (r + g), 0, 1)
     lum = 0.3 * r + 0.59 * g + 0.11 * b
     t = 0.25 + 0.9 * lum - 1.6 * green - 1.2 * blue
+    if depth is not None:
+        sky = ~(np.isfinite(depth) & (depth > 0))
+        ground = t[~sky] if (~sky).any() else t
+        t = np.where(sky, np.float32(np.percentile(ground, 1)) - np.float32(sky_level), t)
     t = cv2.GaussianBlur(t, (0, 0), blur_px) if blur_px > 0 else t
-    cols = rng.normal(0.0, noise * 0.5, (1, t.shape[1])).astype(np.float32)
+    cols = rng.normal(0.0, noise * 0.25, (1, t.shape[1])).astype(np.float32)
     t = t + cols + rng.normal(0.0, noise, t.shape).astype(np.float32)
     lo, hi = np.percentile(t, 1), np.percentile(t, 99.5)
     grey = np.clip((t - lo) / max(hi - lo, 1e-6), 0, 1)

@@ -21,7 +21,7 @@ a centre, with step-wise changes of pitch, yaw (offset from looking at the centr
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -211,8 +211,13 @@ def make_flight(
     rng: np.random.Generator,
     cfg: FlightConfig = FlightConfig(),
     fps: float = FPS,
+    max_radius_m: float | None = None,
 ) -> Trajectory:
-    """A ``kind`` flight of ``frames`` frames around ``centre`` (ENU xy + ground z) at ``altitude_m`` above it."""
+    """A ``kind`` flight of ``frames`` frames around ``centre`` (ENU xy + ground z) at ``altitude_m`` above it.
+
+    ``max_radius_m`` keeps the camera within that distance of the centre (small maps): orbits shrink,
+    cruises and sweeps slow down.
+    """
     if kind not in FLIGHT_KINDS:
         raise ConfigError(f"unknown flight {kind!r}; choose from {', '.join(FLIGHT_KINDS)}")
     if not 100.0 <= altitude_m <= 800.0:
@@ -224,7 +229,17 @@ def make_flight(
         "cruise": (cruise, cfg.cruise),
         "sweep": (sweep, cfg.sweep),
     }[kind]
-    traj = fn[0](t, centre, float(altitude_m), rng, fn[1])
+    sub = fn[1]
+    if max_radius_m is not None:
+        half_time = max(t[-1] / 2, 1e-9)
+        if kind == "barrel_roll":
+            lo, hi = sub.radius_m
+            sub = replace(sub, radius_m=(min(lo, 0.8 * max_radius_m), min(hi, max_radius_m)))
+        else:
+            cap = max(0.5, 0.9 * max_radius_m / half_time)
+            lo, hi = sub.speed_mps
+            sub = replace(sub, speed_mps=(min(lo, cap), min(hi, cap)))
+    traj = fn[0](t, centre, float(altitude_m), rng, sub)
     traj.pitch = np.clip(traj.pitch, np.radians(cfg.min_pitch_deg), np.radians(cfg.max_pitch_deg))
     traj.meta.update({"altitude_m": float(altitude_m), "fps": fps})
     return traj

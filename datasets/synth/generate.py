@@ -68,6 +68,12 @@ class WorldJob:
     depth_format: str | None = "png16"
     depth_scale_m: float = 0.05
     centre_spread: float = 0.12  # flight centres within this fraction of the map size from its centre
+    edge_margin_m: float = (
+        300.0  # the camera stays this far inside the map edge (at most a quarter of the map)
+    )
+    edge_margin_m: float = (
+        300.0  # the camera stays this far inside the map edge (at most a quarter of the map)
+    )
     near_m: float = 1.0
     far_m: float = 20000.0
     condition_map: dict = field(default_factory=dict)  # region -> conditions (presets that differ per region)
@@ -177,8 +183,17 @@ def run_group(job: WorldJob, group: Group, renderer=None, log=print) -> dict[str
         + rng.uniform(-1, 1, 2) * job.centre_spread * size
     )
     ground_ref = float(saved.ground_median)
+    middle = np.array([(ext[0] + ext[2]) / 2, (ext[1] + ext[3]) / 2])
+    room = float(min(size)) / 2 - float(np.max(np.abs(centre_xy - middle)))
+    room -= min(0.25 * float(min(size)), job.edge_margin_m)
     traj = make_flight(
-        group.flight, job.frames, np.array([*centre_xy, ground_ref]), group.altitude_m, rng, job.flight
+        group.flight,
+        job.frames,
+        np.array([*centre_xy, ground_ref]),
+        group.altitude_m,
+        rng,
+        job.flight,
+        max_radius_m=room,
     )
     check_limits(traj)
     T_cw_all = traj.T_cw()

@@ -414,7 +414,11 @@ def plan_region(spec: RegionSpec, seed: int) -> WorldPlan:
     runway = None
     if spec.airport:
         heading = np.radians(rng.uniform(-4, 4))
-        runway = Runway(ext.x_min + 3600.0, rng.uniform(-0.15, 0.15) * sy, heading)
+        room = min(
+            float(spec.extra.get("approach_room_m", 3600.0)), 0.55 * sx
+        )  # approach area before the threshold
+        length = min(2400.0, 0.8 * (sx - room))
+        runway = Runway(ext.x_min + room, rng.uniform(-0.15, 0.15) * sy, heading, length=length)
         pts = np.stack([runway.point(a) for a in np.linspace(-300.0, runway.length + 300.0, 64)])
         runway.elevation = float(np.median(raw_terrain(terrain, spec, pts[:, 0], pts[:, 1]))) - datum
 
@@ -446,7 +450,7 @@ def plan_region(spec: RegionSpec, seed: int) -> WorldPlan:
     for _ in range(200):
         if len(towns) >= spec.towns:
             break
-        radius = rng.uniform(*spec.town_radius_m)
+        radius = min(rng.uniform(*spec.town_radius_m), 0.45 * min(sx, sy))
         c = np.array(
             [
                 rng.uniform(ext.x_min + radius, ext.x_max - radius),

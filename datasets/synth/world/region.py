@@ -7,7 +7,8 @@ On disk (``save_region``)::
     <folder>/geomap/       GeoMap.save: manifest.json, dsm.npy, ortho.npy, mesh_000.npz (buildings)
     <folder>/night/        the same geometry with the emission textures (lamps, lit windows, runway lights)
     <folder>/ground.npy    bare-earth heights on the DSM grid (where vehicles drive; the DSM has trees)
-    <folder>/world.json    format, region spec, seed, config, origin, roads, runway, counts, timings
+    <folder>/world.json    format, region spec, seed, config, origin, roads, runway, counts (no timings:
+                           the folder is byte-identical for the same inputs)
 
 The folder is written under a temporary name and renamed into place, so a region folder is always
 complete and two shards generating the same region cannot leave a mixed one.
@@ -133,7 +134,6 @@ class Region:
                 "roads": len(p.roads),
                 "trees": int(self.tree_count),
             },
-            "timings_s": {k: round(v, 3) for k, v in self.timings.items()},
         }
 
 

@@ -1,0 +1,1 @@
+"""Landing sequences for LandNet: the geo-localization layout + aircraft poses.csv and calibration.json."""
