@@ -119,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     world.add_argument(
         "--ortho-res", type=float, default=0.5, help="orthophoto pixel size in m (default 0.5)"
     )
+    world.add_argument(
+        "--workers", type=_positive, default=1, help="processes building orthophoto bands (default 1)"
+    )
     world.add_argument("--depth", default="png16", choices=("png16", "npy", "none"), help="depth storage")
     world.add_argument("--image-format", default="png", choices=("png", "jpg"))
     world.add_argument("--vehicles", type=int, default=6, help="moving vehicles per flight (0: no targets)")

@@ -283,6 +283,8 @@ def run_world(job: WorldJob, shard: tuple[int, int] = (0, 1), log=print) -> dict
     todo = shard_groups(job, shard)
     t0 = time.perf_counter()
     results = []
+    for region in dict.fromkeys(g.region for g in todo):  # maps first (forked band workers, no GL yet)
+        ensure_region(job, region)
     if todo:
         cam = job.camera.camera()
         ren = Renderer(cam.width, cam.height)
@@ -305,7 +307,9 @@ def job_from_args(args) -> WorldJob:
     world = WorldConfig(
         dsm_res_m=args.dsm_res,
         size_m=(args.map_size, args.map_size) if args.map_size else None,
-        ortho=__import__("dataclasses").replace(WorldConfig().ortho, res_m=args.ortho_res),
+        ortho=__import__("dataclasses").replace(
+            WorldConfig().ortho, res_m=args.ortho_res, workers=args.workers
+        ),
     )
     targets = TargetConfig(vehicles=args.vehicles, trucks=min(args.vehicles, 1), people=args.people)
     depth = None if args.depth == "none" else args.depth

@@ -63,6 +63,28 @@ class Grid:
         bottom = raster[r0 + 1, c0] * (1 - fc) + raster[r0 + 1, c0 + 1] * fc
         return top * (1 - fr) + bottom * fr
 
+    def resample(self, raster: np.ndarray, src: Grid) -> np.ndarray:
+        """Bilinear resampling of ``raster`` (on grid ``src``) onto this grid's pixel centres (edges clamped).
+
+        Separable sparse interpolation (two weights per output row/column), so it costs a few
+        multiply-adds per output pixel whatever the scale.
+        """
+        import scipy.sparse as sp
+
+        def weights(coord: np.ndarray, n: int) -> sp.csr_matrix:
+            c = np.clip(coord, 0.0, n - 1.0)
+            i0 = np.minimum(np.floor(c).astype(np.int64), max(n - 2, 0))
+            f = (c - i0).astype(np.float32)
+            rows = np.repeat(np.arange(len(c)), 2)
+            cols = np.stack([i0, np.minimum(i0 + 1, n - 1)], 1).ravel()
+            w = np.stack([1 - f, f], 1).ravel()
+            return sp.csr_matrix((w, (rows, cols)), shape=(len(c), n))
+
+        Wx = weights((self.xs - src.x0) / src.res, src.width)
+        Wy = weights((src.y0 - self.ys) / src.res, src.height)
+        along_x = np.ascontiguousarray(np.asarray(Wx @ raster.astype(np.float32).T).T)  # [src H, W]
+        return np.asarray(Wy @ along_x, dtype=np.float32)
+
     def _fixed(self, xy: np.ndarray) -> np.ndarray:
         return np.round(self.to_pixel(xy) * (1 << _SHIFT)).astype(np.int32)
 

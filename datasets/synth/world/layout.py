@@ -181,19 +181,28 @@ def parcels(plan: WorldPlan, x: np.ndarray, y: np.ndarray) -> Parcels:
     per-pixel cost is a few gathers.
     """
     zones = plan.field_zones
-    d2 = (x[..., None] - zones[:, 0]) ** 2 + (y[..., None] - zones[:, 1]) ** 2
-    zone = np.argmin(d2, axis=-1)
-    c, s = np.cos(zones[:, 2])[zone], np.sin(zones[:, 2])[zone]
+    x, y = np.asarray(x, np.float32), np.asarray(y, np.float32)
+    zone = np.zeros(x.shape, np.int64)
+    best = np.full(x.shape, np.float32(np.inf))
+    for k, (zx, zy) in enumerate(zones[:, :2].astype(np.float32)):
+        d2 = (x - zx) ** 2 + (y - zy) ** 2
+        closer = d2 < best
+        best = np.where(closer, d2, best)
+        zone[closer] = k
+    c = np.cos(zones[:, 2]).astype(np.float32)[zone]
+    s = np.sin(zones[:, 2]).astype(np.float32)[zone]
     u, v = c * x + s * y, -s * x + c * y
-    mean_w_z = 0.5 * (zones[:, 3] + zones[:, 4])
+    mean_w_z = (0.5 * (zones[:, 3] + zones[:, 4])).astype(np.float32)
     ext = plan.extent
     reach = np.hypot(ext.x_max - ext.x_min, ext.y_max - ext.y_min) + 2 * np.abs(zones[:, :2]).max()
     n = int(np.ceil(reach / mean_w_z.min())) + 3
     ks = np.arange(-n, n + 2)
     zz = np.arange(len(zones))[:, None]
-    jit = 0.35 * (hash01(ks[None, :], zz, seed=plan.seed + 11) - 0.5)  # [z, strips]
-    length_t = mean_w_z[:, None] * (1.5 + 3.0 * hash01(ks[None, :], zz, seed=plan.seed + 12))
-    shift_t = length_t * hash01(ks[None, :], zz, seed=plan.seed + 13)
+    jit = (0.35 * (hash01(ks[None, :], zz, seed=plan.seed + 11) - 0.5)).astype(np.float32)  # [z, strips]
+    length_t = (mean_w_z[:, None] * (1.5 + 3.0 * hash01(ks[None, :], zz, seed=plan.seed + 12))).astype(
+        np.float32
+    )
+    shift_t = (length_t * hash01(ks[None, :], zz, seed=plan.seed + 13)).astype(np.float32)
     mean_w = mean_w_z[zone]
     T = jit.shape[1]
     jit, length_t, shift_t = jit.ravel(), length_t.ravel(), shift_t.ravel()

@@ -44,6 +44,33 @@ def dashes(xy: np.ndarray, dash: float, gap: float, step: float = 1.0) -> list[n
     return [pts[a:b] for a, b in zip(edges[::2], edges[1::2]) if b - a >= 2]
 
 
+def kerb_cars(
+    plan: WorldPlan, spacing: float = 6.5, occupancy: float = 0.35, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cars parked along both kerbs of every street: centres ``[n, 2]``, unit directions ``[n, 2]``,
+    colour indices ``[n]`` (into the ortho's car palette)."""
+    rng = np.random.default_rng([plan.seed, 81, seed])
+    cs, ds, ks = [], [], []
+    for r in plan.roads:
+        if r.kind != ROAD_STREET or len(r.xy) < 2:
+            continue
+        pts, s = resample(r.xy, spacing)
+        if len(pts) < 3:
+            continue
+        nrm = normals(pts)
+        tan = np.stack([nrm[:, 1], -nrm[:, 0]], -1)
+        for side in (-1.0, 1.0):
+            take = rng.uniform(size=len(pts)) < occupancy
+            take[:2] = take[-2:] = False  # not in the junctions at the ends
+            off = side * (r.width / 2 - 1.8 - 1.0)
+            cs.append(pts[take] + off * nrm[take])
+            ds.append(tan[take])
+            ks.append(rng.integers(0, 1 << 16, int(take.sum())))
+    if not cs:
+        return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, np.int64)
+    return np.concatenate(cs), np.concatenate(ds), np.concatenate(ks)
+
+
 @dataclass
 class Paint:
     """Lines (polyline, width m) and filled polygons, per colour."""

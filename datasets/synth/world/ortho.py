@@ -28,7 +28,16 @@ from .layout import (
     town_weight,
     water,
 )
-from .markings import Lights, Paint, lot_frame, road_paint, runway_lights, runway_paint, street_lamps
+from .markings import (
+    Lights,
+    Paint,
+    kerb_cars,
+    lot_frame,
+    road_paint,
+    runway_lights,
+    runway_paint,
+    street_lamps,
+)
 from .noise import FBm, hash01
 from .palettes import Palette, palette
 from .plan import ROAD_STREET, ROAD_TRACK, ROOF_FLAT, ROOF_GABLE, ROOF_INDUSTRIAL, WorldPlan
@@ -55,6 +64,7 @@ class OrthoConfig:
     hillshade: float = 0.6
     grain: float = 0.012
     night_pool_gain: float = 2.2  # street-lamp light reaching the ground (x albedo)
+    workers: int = 1  # processes rendering bands in parallel (results are identical for any count)
 
 
 @dataclass
@@ -74,6 +84,7 @@ class OrthoContext:
     mid: FBm
     fine: FBm
     cfg: OrthoConfig
+    kerb: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def sun(self) -> np.ndarray:
@@ -105,6 +116,7 @@ def make_context(
         mid=FBm(s_mid, 9.0, plan.extent, octaves=3, gain=0.55, min_cell_factor=1.2),
         fine=FBm(s_fine, 2.0, plan.extent, octaves=2, gain=0.6, min_cell_factor=1.0),
         cfg=cfg,
+        kerb=kerb_cars(plan),
     )
 
 
@@ -217,6 +229,65 @@ def _roofs(ctx: OrthoContext, img: np.ndarray, g: Grid, ids: np.ndarray, fn: np.
     metal = np.where(parapet[:, None], base * 1.15, metal)
     col = np.where(ind[:, None], metal, col)
     img.reshape(-1, 3)[flat] = col.astype(np.float32)
+
+
+def _gardens(ctx: OrthoContext, x: np.ndarray, y: np.ndarray, lawn: np.ndarray) -> np.ndarray:
+    """Town gardens: lots behind the street grid, each with its own lawn tone, some dry, hedges on lot
+    lines, and the odd patio or pool."""
+    plan, pal = ctx.plan, ctx.pal
+    out = lawn.copy()
+    towns = [t for t in plan.towns if t.lines_u is not None]
+    if not towns:
+        return out
+    d2 = np.stack([(x - t.cx) ** 2 + (y - t.cy) ** 2 for t in towns])
+    near = np.argmin(d2, axis=0)
+    lot_w = np.float32(17.0)
+    hedge_col = np.asarray(pal.forest[0], np.float32) * 1.1
+    for ti, t in enumerate(towns):
+        sel = np.flatnonzero(near == ti)
+        if len(sel) == 0:
+            continue
+        c, s = np.cos(t.angle), np.sin(t.angle)
+        dx, dy = x[sel] - t.cx, y[sel] - t.cy
+        u, v = c * dx + s * dy, -s * dx + c * dy
+        iu = np.clip(np.searchsorted(t.lines_u, u) - 1, 0, len(t.lines_u) - 2)
+        iv = np.clip(np.searchsorted(t.lines_v, v) - 1, 0, len(t.lines_v) - 2)
+        u0, u1, v0, v1 = t.lines_u[iu], t.lines_u[iu + 1], t.lines_v[iv], t.lines_v[iv + 1]
+        long_u = (u1 - u0) >= (v1 - v0)
+        along = np.where(long_u, u - u0, v - v0)
+        across = np.where(long_u, v - v0, u - u0)
+        depth = np.where(long_u, v1 - v0, u1 - u0)
+        lot = np.floor(along / lot_w)
+        back = across > depth / 2
+        h = [hash01(ti, iu, iv, lot, back, seed=plan.seed + 90 + k) for k in range(5)]
+        col = out[sel] * (0.84 + 0.32 * h[0]).astype(np.float32)[:, None]
+        dry = h[1] < 0.12
+        col = np.where(dry[:, None], col * 0.6 + pal.array("dirt") * 0.45, col)
+        frac = np.mod(along, lot_w)
+        rel = np.abs(across - depth / 2)  # distance from the back fence
+        hedge = ((frac < 0.7) & (h[2] < 0.5)) | ((rel < 0.35) & (h[2] < 0.35))
+        col = np.where(hedge[:, None], hedge_col * (0.8 + 0.3 * h[3]).astype(np.float32)[:, None], col)
+        pool = (h[4] < 0.08) & (np.abs(frac - lot_w / 2) < 1.8) & (np.abs(rel - 5.0) < 3.5)
+        col = np.where(pool[:, None], np.float32([0.22, 0.58, 0.72]), col)
+        patio = (h[3] < 0.3) & (np.abs(frac - lot_w / 2 - 3.0) < 2.5) & (np.abs(rel - 10.0) < 2.0)
+        col = np.where((patio & ~pool)[:, None], pal.array("paving") * 1.1, col)
+        out[sel] = col
+    return out
+
+
+def _kerb_cars(ctx: OrthoContext, img: np.ndarray, g: Grid) -> None:
+    """Parked cars along the street kerbs: a body and a lighter roof, oriented with the street."""
+    if ctx.kerb is None or len(ctx.kerb[0]) == 0:
+        return
+    centres, dirs, keys = ctx.kerb
+    y_hi, y_lo = g.y0 + 5, g.y0 - g.res * g.height - 5
+    for p, d, k in zip(*(a[(centres[:, 1] < y_hi) & (centres[:, 1] > y_lo)] for a in (centres, dirs, keys))):
+        n = np.array([-d[1], d[0]])
+        colour = CAR_COLOURS[int(k) % len(CAR_COLOURS)]
+        for L, W, shade in ((2.15, 0.9, 1.0), (1.0, 0.7, 0.85 if colour.mean() > 0.5 else 1.6)):
+            quad = np.stack([p + L * d + W * n, p + L * d - W * n, p - L * d - W * n, p - L * d + W * n])
+            pts = np.round(g.to_pixel(quad) * 16).astype(np.int32)
+            cv2.fillPoly(img, [pts], tuple(float(c) for c in np.clip(colour * shade, 0, 1)), cv2.LINE_AA, 4)
 
 
 def _parking(ctx: OrthoContext, img: np.ndarray, g: Grid, X: np.ndarray, Y: np.ndarray) -> None:
@@ -362,9 +433,7 @@ def render_band(ctx: OrthoContext, g: Grid, band_seed: int) -> tuple[np.ndarray,
     B.put(open_land, lambda i: _fields(ctx, *B.xy(i), nz(i)))
     B.put(under > 0, lambda i: tex(pal.array("understory"), i, m=0.25), under)
 
-    ground = ctx.ground_grid.sample(ctx.ground, np.stack(np.meshgrid(B.x_cols, B.y_rows), -1)).astype(
-        np.float32
-    )
+    ground = g.resample(ctx.ground, ctx.ground_grid)
     gy, gx = np.gradient(ground, g.res)
     steep = np.clip((np.hypot(gx, gy) - 0.55) * 2.5, 0.0, 1.0)
     B.put(steep > 0, lambda i: tex(pal.array("rock"), i, m=0.15, f=0.08), steep)
@@ -378,7 +447,11 @@ def render_band(ctx: OrthoContext, g: Grid, band_seed: int) -> tuple[np.ndarray,
         )
     else:
         paved = np.zeros(g.shape, bool)
-    B.put((town_w > 0) & ~paved, lambda i: tex(pal.array("lawn"), i, m=0.10, f=0.06, d=0.06), town_w)
+    B.put(
+        (town_w > 0) & ~paved,
+        lambda i: _gardens(ctx, *B.xy(i), tex(pal.array("lawn"), i, m=0.10, f=0.06, d=0.06)),
+        town_w,
+    )
     B.put((town_w > 0) & paved, lambda i: tex(pal.array("paving"), i, m=0.05, f=0.05), town_w)
 
     for yi, yard in enumerate(plan.yards):
@@ -446,6 +519,7 @@ def render_band(ctx: OrthoContext, g: Grid, band_seed: int) -> tuple[np.ndarray,
             white, _coverage_lines(g, [], [p for p in ctx.runway.white_polys if _in_band(p, g, 5)])
         )
     yellow = _coverage_lines(g, [(xy, w) for xy, w in ctx.paint.yellow_lines if _in_band(xy, g, 5)], [])
+    _kerb_cars(ctx, img, g)
     B.put(white > 0, lambda i: np.broadcast_to(np.float32([0.88, 0.88, 0.86]), (len(i), 3)), white * 0.92)
     B.put(yellow > 0, lambda i: np.broadcast_to(np.float32([0.82, 0.66, 0.12]), (len(i), 3)), yellow * 0.9)
 
@@ -499,17 +573,50 @@ def render_band(ctx: OrthoContext, g: Grid, band_seed: int) -> tuple[np.ndarray,
     return img, np.clip(night, 0.0, 1.0)
 
 
-def build_ortho(ctx: OrthoContext, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
-    """The whole orthophoto and emission map, uint8 ``[H, W, 3]`` each, band by band."""
+_CTX: OrthoContext | None = None  # the context forked workers render from
+
+
+def _band_job(args: tuple[int, int, int, int, Grid]) -> tuple[int, int, np.ndarray, np.ndarray]:
+    bi, r0, r1, a0, band = args
+    d, n = render_band(_CTX, band, bi)
+    return (
+        r0,
+        r1,
+        np.round(d[r0 - a0 : r1 - a0] * 255.0).astype(np.uint8),
+        np.round(n[r0 - a0 : r1 - a0] * 255.0).astype(np.uint8),
+    )
+
+
+def build_ortho(ctx: OrthoContext, grid: Grid, workers: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The whole orthophoto and emission map, uint8 ``[H, W, 3]`` each, band by band.
+
+    Bands are independent (each a pure function of the plan and its index), so ``workers`` > 1
+    renders them in forked processes with byte-identical results.
+    """
+    global _CTX
     cfg = ctx.cfg
+    workers = cfg.workers if workers is None else workers
     day = np.zeros((grid.height, grid.width, 3), np.uint8)
     night = np.zeros_like(day)
     m = int(np.ceil(cfg.margin_m / grid.res))
+    jobs = []
     for bi, r0 in enumerate(range(0, grid.height, cfg.band_rows)):
         r1 = min(grid.height, r0 + cfg.band_rows)
         a0, a1 = max(0, r0 - m), min(grid.height, r1 + m)
-        band = Grid(grid.x0, grid.y0 - grid.res * a0, grid.res, grid.width, a1 - a0)
-        d, n = render_band(ctx, band, bi)
-        day[r0:r1] = np.round(d[r0 - a0 : r1 - a0] * 255.0).astype(np.uint8)
-        night[r0:r1] = np.round(n[r0 - a0 : r1 - a0] * 255.0).astype(np.uint8)
+        jobs.append((bi, r0, r1, a0, Grid(grid.x0, grid.y0 - grid.res * a0, grid.res, grid.width, a1 - a0)))
+    _CTX = ctx
+    try:
+        if workers > 1 and len(jobs) > 1:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("fork")) as pool:
+                results = list(pool.map(_band_job, jobs))
+        else:
+            results = [_band_job(j) for j in jobs]
+    finally:
+        _CTX = None
+    for r0, r1, d, n in results:
+        day[r0:r1] = d
+        night[r0:r1] = n
     return day, night

@@ -81,6 +81,8 @@ class Town:
     radius: float
     angle: float
     industrial_sector: tuple[float, float] | None  # angular range (rad) of warehouses, if any
+    lines_u: np.ndarray | None = None  # street positions in the town frame (m), set by the layout
+    lines_v: np.ndarray | None = None
 
 
 @dataclass
@@ -230,6 +232,7 @@ def _town_buildings(
     half_n = int(np.ceil(R / block)) + 1
     lines_u = (np.arange(-half_n, half_n + 1) + rng.uniform(-0.15, 0.15, 2 * half_n + 1)) * block
     lines_v = (np.arange(-half_n, half_n + 1) + rng.uniform(-0.15, 0.15, 2 * half_n + 1)) * block
+    town.lines_u, town.lines_v = lines_u, lines_v
     rot = _rot(town.angle)
     centre = np.array([town.cx, town.cy])
     streets: list[np.ndarray] = []
@@ -251,7 +254,7 @@ def _town_buildings(
             v0, v1 = lines_v[j] + street_w / 2, lines_v[j + 1] - street_w / 2
             uc, vc = (u0 + u1) / 2, (v0 + v1) / 2
             r = np.hypot(uc, vc) / R
-            if r > 0.92 or u1 - u0 < 20 or v1 - v0 < 20:
+            if r > 1.0 or u1 - u0 < 20 or v1 - v0 < 20:
                 continue
             block_poly = centre + (rot @ np.array([[u0, v0], [u1, v0], [u1, v1], [u0, v1]]).T).T
             theta = np.arctan2(vc, uc) % (2 * np.pi)
@@ -269,7 +272,7 @@ def _town_buildings(
             elif r < 0.38:
                 _perimeter_block(rects, u0, u1, v0, v1, rng, spec, r)
             else:
-                _houses(rects, u0, u1, v0, v1, rng, spec, keep=1.0 if r < 0.7 else 0.6)
+                _houses(rects, u0, u1, v0, v1, rng, spec, keep=1.0 if r < 0.7 else (0.85 if r < 0.9 else 0.6))
     if not rects:
         return Buildings.empty(), streets, parking, parks
     a = np.array(rects, float)
@@ -495,11 +498,16 @@ def plan_region(spec: RegionSpec, seed: int) -> WorldPlan:
         )
         if inside.sum() >= 2:
             roads.append(Polyline(line[inside], rng.uniform(7.0, 9.0), ROAD_MAIN))
-    for i, t in enumerate(towns):  # connect each town to its nearest neighbour
+    links = set()
+    for i, t in enumerate(towns):  # connect each town to its nearest neighbour (each pair once)
         if len(towns) < 2:
             break
         dist = [np.hypot(t.cx - o.cx, t.cy - o.cy) if j != i else np.inf for j, o in enumerate(towns)]
-        o = towns[int(np.argmin(dist))]
+        j = int(np.argmin(dist))
+        if (min(i, j), max(i, j)) in links:
+            continue
+        links.add((min(i, j), max(i, j)))
+        o = towns[j]
         line = _meander(
             np.array([t.cx, t.cy]), np.array([o.cx, o.cy]), rng, amp=rng.uniform(10, 40), step=10.0
         )

@@ -57,7 +57,7 @@ def place_trees(
 ) -> None:
     """Decide which tree candidates exist from land-cover rasters on ``g`` (the DSM grid)."""
     road_cls = roads(plan, g)
-    no_trees = road_cls > 0
+    no_trees = _dilate(road_cls > 0, 2.5, g.res)  # crowns must not overhang the carriageway
     no_trees |= _dilate(building_ids(plan, g) > 0, 5.0, g.res)
     no_trees |= polygons(g, plan.parking + plan.yards)
     no_trees |= wf.bank < 1.0

@@ -78,44 +78,92 @@ class TreeField:
     def count(self) -> int:
         return int(self.exists.sum())
 
-    def crowns(self, x: np.ndarray, y: np.ndarray) -> Crowns:
-        """Crowns at ENU points ``x``, ``y`` (1-D, same length)."""
-        u = (x - self.x_org) / self.cell
-        v = (y - self.y_org) / self.cell
-        iu, iv = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
-        best = np.full(x.shape, np.float32(1.0))
-        index = np.full(x.shape, -1, np.int64)
-        bdx = np.zeros(x.shape, np.float32)
-        bdy = np.zeros(x.shape, np.float32)
-        for di in (-1, 0, 1):
-            cy = np.clip(iv + di, 0, self.ny - 1)
-            for dj in (-1, 0, 1):
-                cx = np.clip(iu + dj, 0, self.nx - 1)
-                ok = self.exists[cy, cx]
-                r = self.radius[cy, cx] / self.cell
-                dx = ((cx + self.jx[cy, cx]) - u) / r  # centre minus point, in radii
-                dy = ((cy + self.jy[cy, cx]) - v) / r
-                d2 = (dx * dx + dy * dy).astype(np.float32)
-                better = ok & (d2 < best)
-                best = np.where(better, d2, best)
-                index = np.where(better, cy * self.nx + cx, index)
-                bdx = np.where(better, -dx, bdx)
-                bdy = np.where(better, -dy, bdy)
-        cover = np.clip(1.0 - best, 0.0, 1.0).astype(np.float32)
-        has = index >= 0
-        height = np.zeros(x.shape, np.float32)
-        height[has] = self.height.ravel()[index[has]]
-        return Crowns(cover, index, bdx, bdy, height)
+    def _flat_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-cell crown centre (lattice units, far away when there is no tree) and 1 / radius (lattice units)."""
+        iy, ix = np.mgrid[0 : self.ny, 0 : self.nx]
+        far = np.float32(1e6)
+        cx = np.where(self.exists, ix + self.jx, far).astype(np.float32).ravel()
+        cy = np.where(self.exists, iy + self.jy, far).astype(np.float32).ravel()
+        inv_r = (self.cell / self.radius).astype(np.float32).ravel()
+        return cx, cy, inv_r
+
+    def crowns(self, x: np.ndarray, y: np.ndarray, chunk: int = 1 << 20) -> Crowns:
+        """Crowns at ENU points ``x``, ``y`` (1-D, same length): the tree whose crown, in radii, is nearest."""
+        tables = self._flat_tables()
+        parts = [self._crowns(x[k : k + chunk], y[k : k + chunk], tables) for k in range(0, len(x), chunk)]
+        if not parts:
+            parts = [self._crowns(x, y, tables)]
+        return Crowns(
+            *(
+                np.concatenate([getattr(p, f) for p in parts])
+                for f in ("cover", "index", "dx", "dy", "height")
+            )
+        )
+
+    def _crowns(self, x: np.ndarray, y: np.ndarray, tables) -> Crowns:
+        tcx, tcy, tinv = tables
+        u = ((x - self.x_org) / self.cell).astype(np.float32)
+        v = ((y - self.y_org) / self.cell).astype(np.float32)
+        iu = np.clip(np.floor(u).astype(np.int64), 1, self.nx - 2)
+        iv = np.clip(np.floor(v).astype(np.int64), 1, self.ny - 2)
+        base = iv * self.nx + iu
+        offsets = np.array([di * self.nx + dj for di in (-1, 0, 1) for dj in (-1, 0, 1)], np.int64)
+        cells = base[None, :] + offsets[:, None]  # [9, n]
+        inv = tinv[cells]
+        dx = (u[None, :] - tcx[cells]) * inv  # point minus centre, in radii
+        dy = (v[None, :] - tcy[cells]) * inv
+        d2 = dx * dx + dy * dy
+        k = np.argmin(d2, axis=0)
+        cols = np.arange(len(u))
+        best = d2[k, cols]
+        has = best < 1.0
+        index = np.where(has, cells[k, cols], -1)
+        cover = np.where(has, 1.0 - best, 0.0).astype(np.float32)
+        height = np.where(has, self.height.ravel()[np.maximum(index, 0)], 0.0).astype(np.float32)
+        return Crowns(cover, index, dx[k, cols], dy[k, cols], height)
 
     def crowns_grid(self, g: Grid, mask: np.ndarray | None = None) -> tuple[Crowns, np.ndarray]:
-        """Crowns at the pixel centres of ``g`` (only where ``mask``, if given) and the flat pixel indices."""
-        # pixels whose lattice cell has a tree in its 3x3 neighbourhood; only those can be under a crown
-        iu = np.clip(np.floor((g.xs - self.x_org) / self.cell).astype(np.int64), 0, self.nx - 1)
-        iv = np.clip(np.floor((g.ys - self.y_org) / self.cell).astype(np.int64), 0, self.ny - 1)
-        near = self.near[iv[:, None], iu[None, :]]
+        """Crowns on ``g``: (per covered pixel Crowns, flat pixel indices), optionally only inside ``mask``.
+
+        Each tree stamps its disc onto the grid (vectorised over trees, one pass per stamp offset) and
+        every pixel keeps the tree it is nearest to in crown radii - the same rule as `crowns`, at the
+        cost of the covered pixels only.
+        """
+        live = np.flatnonzero(self.exists.ravel())
+        iy, ix = np.divmod(live, self.nx)
+        tx = self.x_org + (ix + self.jx.ravel()[live]) * self.cell
+        ty = self.y_org + (iy + self.jy.ravel()[live]) * self.cell
+        rad = self.radius.ravel()[live]
+        pc = (tx - g.x0) / g.res
+        pr = (g.y0 - ty) / g.res
+        R = int(np.ceil(rad.max() / g.res)) + 1 if len(live) else 0
+        keep = (pc > -R) & (pc < g.width + R) & (pr > -R) & (pr < g.height + R)
+        live, pc, pr, rad = live[keep], pc[keep], pr[keep], rad[keep]
+        n_px = g.width * g.height
+        key = np.full(n_px, np.iinfo(np.int64).max, np.int64)
+        c0, r0 = np.round(pc).astype(np.int64), np.round(pr).astype(np.int64)
+        inv_r2 = (g.res / rad) ** 2
+        order = np.arange(len(live), dtype=np.int64)
+        for dr in range(-R, R + 1):
+            rr = r0 + dr
+            okr = (rr >= 0) & (rr < g.height)
+            for dc in range(-R, R + 1):
+                cc = c0 + dc
+                d2 = ((cc - pc) ** 2 + (rr - pr) ** 2) * inv_r2
+                ok = okr & (cc >= 0) & (cc < g.width) & (d2 < 1.0)
+                if not ok.any():
+                    continue
+                q = (d2[ok] * (1 << 24)).astype(np.int64) << 32 | order[ok]
+                np.minimum.at(key, rr[ok] * g.width + cc[ok], q)
+        flat = np.flatnonzero(key != np.iinfo(np.int64).max)
         if mask is not None:
-            near &= mask
-        rows, cols = np.nonzero(near)
-        x = g.x0 + g.res * cols
-        y = g.y0 - g.res * rows
-        return self.crowns(x, y), rows * g.width + cols
+            flat = flat[mask.ravel()[flat]]
+        k = key[flat]
+        tree = (k & 0xFFFFFFFF).astype(np.int64)
+        rows, cols = np.divmod(flat, g.width)
+        dx = ((cols - pc[tree]) * g.res / rad[tree]).astype(np.float32)
+        dy = ((pr[tree] - rows) * g.res / rad[tree]).astype(np.float32)  # north-positive
+        d2 = dx * dx + dy * dy
+        index = live[tree]
+        cover = np.clip(1.0 - d2, 0.0, 1.0).astype(np.float32)
+        return Crowns(cover, index, dx, dy, self.height.ravel()[index].astype(np.float32)), flat
