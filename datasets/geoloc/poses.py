@@ -9,11 +9,13 @@ What the format means, checked against the public PiLoT code (github.com/Choyaa/
       R_c2w = get_rotation_enu_in_ecef(lon, lat) @ rot_pose_in_enu     # columns east, north, up
       t_c2w = WGS84_to_ECEF([lon, lat, alt])                          # pyproj EPSG:4326 -> geocent
 
-* the pose-file loader (``load_pose_dict`` next to ``main.py``) reads ``lon lat alt roll pitch yaw``,
-  builds ``euler = [pitch, roll, yaw]``, calls the function above and then negates columns 1 and 2
-  of ``R_c2w`` (``T_c2w[:3, 1] = -T_c2w[:3, 1]; T_c2w[:3, 2] = -T_c2w[:3, 2]``) to get the OpenCV
-  camera it localises with. So the Euler angles describe an OpenGL/OSG camera (x right, y up,
-  z backwards), and OpenCV's camera is that one with y and z flipped.
+* ``main.py`` ``load_poses`` (seen in ``.history/main_20251223192400.py``, commit 98d5d4e; the later
+  pose-I/O helper ``load_pose_dict`` does the same) reads ``lon lat alt roll pitch yaw``, builds
+  ``euler = [pitch, roll, yaw]``, calls the function above and then negates columns 1 and 2 of
+  ``R_c2w`` ("Y axis flipped, 2-D origin top-left; Z axis flipped") to get the OpenCV camera it
+  localises with; its results are written back as ``name lon lat alt roll pitch yaw``. So the Euler
+  angles describe an OpenGL/OSG camera (x right, y up, z backwards), and OpenCV's camera is that one
+  with y and z flipped.
 
 Hence, with scipy's lower-case (extrinsic) ``'xyz'``::
 

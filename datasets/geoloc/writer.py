@@ -40,6 +40,9 @@ def intrinsics_line(name: str, cam: PinholeCamera) -> str:
     return f"{name} {cam.width} {cam.height} {cam.fx:.6f} {cam.fy:.6f} {cam.cx:.6f} {cam.cy:.6f} {d}"
 
 
+PNG_LEVEL = 1  # zlib level: fast; level 9 saves ~15 % more space at ~5x the time
+
+
 def encode_image(rgb: np.ndarray, fmt: str, jpeg_quality: int = 95) -> bytes:
     rgb = np.asarray(rgb)
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
@@ -59,7 +62,7 @@ def encode_depth_png16(depth: np.ndarray, scale_m: float) -> tuple[bytes, int]:
     q = np.where(np.isfinite(d) & (d > 0), np.round(d / scale_m), 0)
     over = int(np.sum(q > 65535))
     q = np.where(q > 65535, 0, q).astype(np.uint16)
-    ok, buf = cv2.imencode(".png", q, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    ok, buf = cv2.imencode(".png", q, [cv2.IMWRITE_PNG_COMPRESSION, PNG_LEVEL])
     if not ok:
         raise DataError("could not encode a 16-bit depth PNG")
     return buf.tobytes(), over
@@ -164,6 +167,7 @@ class SequenceWriter:
         targets: list[str] | None = None,
         tracks: list[str] | None = None,
         extra: dict[str, Any] | None = None,
+        encoded_depth: tuple[bytes, int] | None = None,
     ) -> None:
         """Write one frame; ``targets``/``tracks`` are preformatted lines (see `target_lines`); ``extra``
         (JSON) is kept for `on_finalize` of subclasses that write more files."""
@@ -177,9 +181,11 @@ class SequenceWriter:
         paths = self._paths(name)
         over = 0
         if self.depth_format is not None:
-            if depth is None:
+            if depth is None and encoded_depth is None:
                 raise DataError(f"{name}: the sequence stores depth; pass depth=")
-            if self.depth_format == "png16":
+            if encoded_depth is not None:  # the same depth shared by several sequences, encoded once
+                data, over = encoded_depth
+            elif self.depth_format == "png16":
                 data, over = encode_depth_png16(depth, self.depth_scale_m)
             else:
                 data = encode_npy(depth)
@@ -230,6 +236,12 @@ class SequenceWriter:
         shutil.rmtree(self.folder / SIDECARS, ignore_errors=True)
         self.complete = True
         return self.folder
+
+    def encode_depth(self, depth: np.ndarray) -> tuple[bytes, int]:
+        """Depth as this sequence stores it (bytes, pixels out of range), for `write_frame(encoded_depth=...)`."""
+        if self.depth_format == "png16":
+            return encode_depth_png16(depth, self.depth_scale_m)
+        return encode_npy(depth), 0
 
     def on_finalize(self, sides: list[dict[str, Any]]) -> None:
         """Hook: write extra files from the per-frame sidecars (before the manifest is completed)."""

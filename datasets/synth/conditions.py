@@ -164,8 +164,15 @@ def sky_elevation(camera: PinholeCamera, T_cw: np.ndarray) -> np.ndarray:
     return np.arcsin(np.clip(dz / np.sqrt(1 + u[None, :] ** 2 + v[:, None] ** 2), -1, 1)).astype(np.float32)
 
 
+_SKY_CACHE: dict = {}
+
+
 def _sky(state: ConditionState, camera: PinholeCamera, T_cw: np.ndarray) -> np.ndarray:
-    el = sky_elevation(camera, T_cw)
+    key = (camera, np.asarray(T_cw, float).tobytes())
+    el = _SKY_CACHE.get(key)
+    if el is None:  # the conditions of one frame share the camera pose
+        _SKY_CACHE.clear()
+        el = _SKY_CACHE[key] = sky_elevation(camera, T_cw)
     t = np.clip(el / np.radians(40.0), 0.0, 1.0) ** 0.7
     h, z = np.asarray(state.sky_horizon, np.float32), np.asarray(state.sky_zenith, np.float32)
     return h + (z - h) * t[..., None]
@@ -276,7 +283,7 @@ def apply_condition(
         img = cv2.GaussianBlur(img, (0, 0), state.blur_px)
     if state.noise_read > 0 or state.noise_shot > 0:
         sigma = np.sqrt(state.noise_read**2 + state.noise_shot * np.clip(img, 0, 1))
-        img = img + sigma * rng.standard_normal(img.shape).astype(np.float32)
+        img = img + sigma * rng.standard_normal(img.shape, dtype=np.float32)
     return np.clip(np.round(img * 255.0), 0, 255).astype(np.uint8)
 
 

@@ -228,10 +228,9 @@ def run_group(job: WorldJob, group: Group, renderer=None, log=print) -> dict[str
     day = Scene.from_geomap(saved.day)
     night = Scene.from_geomap(saved.night) if "night" in conds else None
     for tr in tracks:
-        mesh = target_mesh(tr)
-        day.add_mesh(mesh, dynamic=True)
-        if night is not None:
-            night.add_mesh(mesh, dynamic=True)
+        day.add_mesh(target_mesh(tr), dynamic=True)
+        if night is not None:  # targets emit nothing; they stay dark in the emission render
+            night.add_mesh(target_mesh(tr, brightness=0.02), dynamic=True)
     poses_all = [tr.T_world_object() for tr in tracks]
     index = {n: i for i, n in enumerate(names)}
     t_render = 0.0
@@ -248,6 +247,7 @@ def run_group(job: WorldJob, group: Group, renderer=None, log=print) -> dict[str
             t_render += time.perf_counter() - t1
             obs = observe(tracks, i, cam, T_cw, out.ids, job.targets.visible_radius_px) if tracks else []
             tl, kl = target_lines(name, frame, obs, tracks, i) if tracks else ([], [])
+            enc = next(iter(writers.values())).encode_depth(out.depth) if job.depth_format else None
             for c, w in writers.items():
                 if w.is_done(name):
                     continue
@@ -255,7 +255,16 @@ def run_group(job: WorldJob, group: Group, renderer=None, log=print) -> dict[str
                 img = apply_condition(
                     w.state, out.rgb, out.depth, cam, T_cw, frng, emission if c == "night" else None
                 )
-                w.write_frame(name, img, T_cw, t=float(traj.t[i]), depth=out.depth, targets=tl, tracks=kl)
+                w.write_frame(
+                    name,
+                    img,
+                    T_cw,
+                    t=float(traj.t[i]),
+                    depth=out.depth,
+                    targets=tl,
+                    tracks=kl,
+                    encoded_depth=enc,
+                )
     finally:
         ren.release_scene(day)
         if night is not None:

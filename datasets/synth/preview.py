@@ -112,7 +112,7 @@ def write_preview(
                 ax.set_ylabel(s.condition or s.folder.name, fontsize=8)
             if r == 0:
                 lon, lat, alt, roll, pitch, yaw = s.poses_deg[i]
-                ax.set_title(f"{s.names[i]}  tilt {pitch:.0f}\u00b0", fontsize=7)
+                ax.set_title(f"{s.names[i]}  {90 - pitch:.0f}\u00b0 below horizon", fontsize=7)
     # the map panel
     ax = fig.add_axes([(columns * thumb + 30) / W, 1 - (60 + map_w) / H_fig, map_w / W, map_w / H_fig])
     _map_panel(ax, seqs[0], plt)

@@ -101,8 +101,9 @@ def box(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return v, f
 
 
-def target_mesh(track: TargetTrack):
-    """The `uavloc.map.TexturedMesh` of a target in its object frame (vertex colours)."""
+def target_mesh(track: TargetTrack, brightness: float = 1.0):
+    """The `uavloc.map.TexturedMesh` of a target in its object frame (vertex colours; ``brightness``
+    scales them, e.g. nearly 0 for the night emission render, where a car must not glow)."""
     from uavloc.map import TexturedMesh
 
     L, W, H = track.size
@@ -130,7 +131,7 @@ def target_mesh(track: TargetTrack):
         verts.append(v)
         faces.append(f + off)
         shade = np.where(v[:, 2] >= v[:, 2].max() - 1e-9, 1.0, 0.75)[:, None]  # lit tops
-        colours.append(np.clip(c[None, :] * shade, 0, 255))
+        colours.append(np.clip(c[None, :] * shade * brightness, 0, 255))
         off += len(v)
     return TexturedMesh(
         np.concatenate(verts),
