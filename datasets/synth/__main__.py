@@ -115,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     world.add_argument(
         "--map-size", type=float, default=None, help="region size in m (default: the region's)"
     )
+    world.add_argument(
+        "--origin", default=None, help="'lat_deg,lon_deg,h0' WGS84 anchor of every map (default: per region)"
+    )
     world.add_argument("--dsm-res", type=float, default=2.0, help="DSM cell size in m (default 2)")
     world.add_argument(
         "--ortho-res", type=float, default=0.5, help="orthophoto pixel size in m (default 0.5)"

@@ -61,12 +61,12 @@ class ConditionState:
 class ConditionRanges:
     """Ranges the per-sequence parameters are drawn from (uniform)."""
 
-    fog_visibility_m: tuple[float, float] = (250.0, 1200.0)
+    fog_visibility_m: tuple[float, float] = (400.0, 2000.0)
     haze_visibility_m: tuple[float, float] = (12000.0, 40000.0)
     cloudy_visibility_m: tuple[float, float] = (4000.0, 9000.0)
     rain_visibility_m: tuple[float, float] = (1500.0, 4000.0)
     snow_visibility_m: tuple[float, float] = (1200.0, 3500.0)
-    night_level: tuple[float, float] = (0.025, 0.06)  # moonlight as a fraction of daylight
+    night_level: tuple[float, float] = (0.04, 0.09)  # moonlight as a fraction of daylight
     night_emission: tuple[float, float] = (0.8, 1.3)
     rain_streaks_per_mpx: tuple[int, int] = (1500, 4000)
     snow_flakes_per_mpx: tuple[int, int] = (1500, 5000)

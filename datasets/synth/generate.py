@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 import zlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -209,14 +209,14 @@ def run_group(job: WorldJob, group: Group, renderer=None, log=print) -> dict[str
         "map": f"../../maps/{group.region}", "flight_meta": _jsonable(traj.meta),
         "world_config": job.world.to_dict(), "targets_config": _jsonable(job.targets),
     }  # fmt: skip
-    writers = {}
+    writers, states = {}, {}
     for c in conds:
         state = sample_condition(c, np.random.default_rng(key + [zlib.crc32(c.encode())]), job.ranges)
         writers[c] = SequenceWriter(
             seq_root / f"{group.name}_{c}", names, frame, cam, job.image_format, job.depth_format, job.depth_scale_m,
             targets=bool(tracks), condition=c, condition_params=state.to_dict(), **meta_common,
         )  # fmt: skip
-        writers[c].state = state
+        states[c] = state
     pending = sorted(set().union(*[set(w.pending()) for w in writers.values()]))
     if not pending:
         for w in writers.values():
@@ -253,7 +253,7 @@ def run_group(job: WorldJob, group: Group, renderer=None, log=print) -> dict[str
                     continue
                 frng = np.random.default_rng(key + [zlib.crc32(c.encode()), i])
                 img = apply_condition(
-                    w.state, out.rgb, out.depth, cam, T_cw, frng, emission if c == "night" else None
+                    states[c], out.rgb, out.depth, cam, T_cw, frng, emission if c == "night" else None
                 )
                 w.write_frame(
                     name,
@@ -313,12 +313,24 @@ def run_world(job: WorldJob, shard: tuple[int, int] = (0, 1), log=print) -> dict
 def job_from_args(args) -> WorldJob:
     """Build the job of the CLI arguments (the preset fills what it fixes)."""
     cam = CameraConfig(args.width, args.height, args.hfov_deg)
+    origin = None
+    if args.origin:
+        try:
+            lat, lon, h0 = (float(v) for v in args.origin.replace(",", " ").split())
+        except ValueError:
+            raise ConfigError(
+                f"--origin {args.origin!r}: give 'lat_deg,lon_deg,h0', e.g. 46.75,7.63,610"
+            ) from None
+        if not (-90 <= lat <= 90 and -180 <= lon <= 360):
+            raise ConfigError(
+                f"--origin {args.origin!r}: latitude must be in -90..90 and longitude in -180..360 degrees"
+            )
+        origin = (lat, lon, h0)
     world = WorldConfig(
         dsm_res_m=args.dsm_res,
+        origin_deg=origin,
         size_m=(args.map_size, args.map_size) if args.map_size else None,
-        ortho=__import__("dataclasses").replace(
-            WorldConfig().ortho, res_m=args.ortho_res, workers=args.workers
-        ),
+        ortho=replace(WorldConfig().ortho, res_m=args.ortho_res, workers=args.workers),
     )
     targets = TargetConfig(vehicles=args.vehicles, trucks=min(args.vehicles, 1), people=args.people)
     depth = None if args.depth == "none" else args.depth

@@ -147,3 +147,10 @@ def test_airfield_runway_is_flat_and_marked():
     bar = r.ortho_grid.sample(r.ortho.astype(np.float32), rw.point(20.0, 3.6 / 2 + 0.9)[None])[0]
     gap = r.ortho_grid.sample(r.ortho.astype(np.float32), rw.point(120.0, 5.0)[None])[0]  # plain asphalt
     assert bar.mean() > gap.mean() + 60
+
+
+def test_origin_is_configurable():
+    cfg = replace(TINY_WORLD, size_m=(256.0, 256.0), origin_deg=(-33.9, 151.2, 25.0))
+    r = generate_region("jutland", 0, cfg)
+    assert np.isclose(np.degrees(r.frame.lat0), -33.9) and np.isclose(np.degrees(r.frame.lon0), 151.2)
+    assert r.world_info()["origin"] == {"lat0_deg": -33.9, "lon0_deg": 151.2, "h0": 25.0}
