@@ -102,6 +102,7 @@ class PiLoTTask(BaseTask):
         return total / max(count, 1), logs
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor | None:
+        batch = self.unpack(batch)
         loc = self._localize(batch, hypotheses=self.hparams.train_with_hypotheses)
         loss, logs = self._loss(loc, batch)
         B = batch["query_image"].shape[0]
@@ -130,6 +131,7 @@ class PiLoTTask(BaseTask):
         experiment.add_images("train/query_and_confidence_coarse_mid_fine", panel, self.global_step)
 
     def _eval_step(self, batch: dict[str, Any]) -> None:
+        batch = self.unpack(batch)
         loc = self._localize(batch, hypotheses=True)
         T_est = loc.to_world(loc.lm.T_cw).detach().cpu().numpy()
         T_gt = batch["T_query"].double().cpu().numpy()

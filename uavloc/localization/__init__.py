@@ -1,0 +1,1 @@
+"""Geo-localization at run time: the numpy JNGO optimiser and (later) the PiLoT tracking pipeline."""
