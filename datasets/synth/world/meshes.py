@@ -57,8 +57,9 @@ def _facades(rng: np.random.Generator, cfg: MeshConfig, lit: bool, seed_windows:
             img = base * (0.9 + 0.1 * np.sign(np.sin(2 * np.pi * X / 0.8)))[..., None]
             band = (Z > 4.5) & (Z < 5.5)
             img = np.where(band[..., None], np.float32([0.25, 0.3, 0.34]), img)
-            if lit:
-                img = np.where(band[..., None], np.float32([0.9, 0.85, 0.6]) * 0.6, np.float32(0.0))
+            if lit:  # a few lit stretches of the strip windows, not a glowing outline
+                seg = wrng.uniform(size=int(X.max() / 6.0) + 2)[(X / 6.0).astype(np.int64)] < 0.3
+                img = np.where((band & seg)[..., None], np.float32([0.9, 0.85, 0.6]) * 0.35, np.float32(0.0))
             out.append(np.clip(img * 255, 0, 255).astype(np.uint8))
             continue
         wall = np.float32(walls[s])

@@ -563,10 +563,10 @@ def render_band(ctx: OrthoContext, g: Grid, band_seed: int) -> tuple[np.ndarray,
     # night: lamp light pools on the ground (x albedo), lamp cores, lit yards, runway lights
     pool, core = _splat_lights(g, ctx.lamps, 0.6)
     night = img * pool * np.float32(cfg.night_pool_gain) + np.clip(core, 0, 1) * 0.9
-    if len(fl):
-        spill = (cv2.dilate((ids > 0).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0) & (ids == 0)
-        lit_house = hash01(ids, seed=plan.seed + 61) < 0.5
-        night += (spill & lit_house)[..., None] * np.float32([0.10, 0.08, 0.05])
+    if len(fl):  # light from windows spilling onto the ground around half of the buildings (soft glow)
+        lit = ((ids > 0) & (hash01(ids, seed=plan.seed + 61) < 0.5)).astype(np.float32)
+        glow = cv2.GaussianBlur(lit, (0, 0), 2.0 / g.res) * (ids == 0)
+        night += glow[..., None] * np.float32([0.16, 0.12, 0.07])
     if ctx.rw_lights is not None:
         rp, rcore = _splat_lights(g, ctx.rw_lights, 1.2)
         night += img * rp * 0.5 + np.clip(rcore * 3.0, 0, 1)
