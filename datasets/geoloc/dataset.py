@@ -1,7 +1,9 @@
 """PiLoT training samples: a query frame, and the clean map rendered at a perturbed prior pose.
 
 Each sample is (query image under its condition, reference render RGB + depth of the clean daytime
-map at ``T_prior = Exp(delta) T_gt``, ground-truth ``T_cw``, intrinsics). ``delta = (w, v)`` lives in
+map at ``T_prior = Exp(delta) T_gt``, ground-truth ``T_cw``, intrinsics). Keys: ``query``, ``reference``
+(float 0-1, 3xHxW), ``reference_depth`` (1xHxW m, 0 = sky), ``K``, ``T_cw`` (truth), ``T_cw_prior`` =
+``T_cw_reference`` (the render pose), ``region``, ``sequence``, ``name``. ``delta = (w, v)`` lives in
 the camera frame (left-multiplied, DESIGN.md): ``w`` = (pitch about x, yaw about y, roll about z) and
 ``v`` = (x right, y down, z forward), each uniform in ``[-max, max]``; the defaults are PiLoT's
 convergence limits (papers/000 Table 2: yaw 3.5 deg, pitch 2.7 deg, roll 3.2 deg, Tx 5.6 m,
@@ -129,6 +131,7 @@ class GeoLocPairs(Dataset):
             "K": torch.from_numpy(cam.K).float(),
             "T_cw": torch.from_numpy(T_gt).float(),
             "T_cw_prior": torch.from_numpy(T_prior).float(),
+            "T_cw_reference": torch.from_numpy(T_prior).float(),  # the reference is rendered at the prior
             "region": seq.region or "",
             "sequence": seq.folder.name,
             "name": seq.names[f],
