@@ -74,3 +74,32 @@ def tiny_segment_root(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("segments") / "tiny"
     write_synth_segments(root, SynthConfig(n_objects=24, views=4, dense_samples=3000, points_max=400))
     return root
+
+
+# A PiLoT network, its LM and data small enough for one CPU step in seconds.
+TINY_PILOT = [
+    "data.image_size=[128,96]",
+    "model.net.net.export_size=[96,128]",
+    "model.net.n_anchors=64",
+    "model.net.yaw_offsets_deg=[0,-3,3]",
+    "model.net.pitch_offsets_deg=[0]",
+    "data.batch_size=2",
+    "data.eval_batch_size=2",
+    "data.num_workers=0",
+    "trainer.log_every_n_steps=1",
+    "callbacks.progress_bar=null",
+]
+
+
+@pytest.fixture(scope="session")
+def tiny_world_root(tmp_path_factory) -> Path:
+    """Three small synthetic regions (one per split) with three 128x96 frames each."""
+    from datasets.synth.generate import run_world, world_job
+
+    root = tmp_path_factory.mktemp("world") / "tiny"
+    job = world_job(
+        str(root), regions="swiss_midland,iowa_grid,tuscany", conditions="sunny", altitudes_m=(200,), frames=3,
+        width=128, height=96, map_size_m=512, dsm_res_m=4.0, ortho_res_m=1.0, vehicles=1, people=0,
+    )  # fmt: skip
+    run_world(job, log=lambda *a, **k: None)
+    return root

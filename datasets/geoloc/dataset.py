@@ -16,6 +16,7 @@ The renderer (EGL) is created lazily in each DataLoader worker; maps are loaded 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -133,6 +134,8 @@ class GeoLocPairs(Dataset):
             "T_cw_prior": torch.from_numpy(T_prior).float(),
             "T_cw_reference": torch.from_numpy(T_prior).float(),  # the reference is rendered at the prior
             "region": seq.region or "",
+            "condition": seq.condition or "",
+            "altitude_m": float(seq.manifest.get("altitude_m", float("nan"))),
             "sequence": seq.folder.name,
             "name": seq.names[f],
         }
@@ -147,13 +150,33 @@ class GeoLocDataModule(GroupSplitDataModule):
         perturbation: PriorPerturbation = PriorPerturbation(),
         image_size: tuple[int, int] | None = None,
         test_regions: list[str] | None = None,
+        synthesize_if_missing: bool = False,
+        synth: dict[str, Any] | None = None,
         **kw: Any,
     ):
         super().__init__(**kw)
         self.root = root
-        self.perturbation = perturbation
+        self.synthesize_if_missing = synthesize_if_missing
+        self.synth = dict(synth or {})
+        self.perturbation = PriorPerturbation(**perturbation) if isinstance(perturbation, Mapping) else perturbation
         self.image_size = tuple(image_size) if image_size is not None else None
         self.test_regions = list(test_regions) if test_regions else None
+
+    def prepare_data(self) -> None:
+        """Generate the synthetic world into ``root`` when asked and nothing complete is there yet."""
+        if find_sequences(self.root):
+            return
+        if not self.synthesize_if_missing:
+            raise DataError(
+                f"data.root={self.root}: no complete sequences there; point data.root at a sequence folder or "
+                f"generate one with `python -m datasets.synth world --out {self.root}`"
+            )
+        from datasets.synth.generate import run_world, world_job
+
+        run_world(world_job(str(self.root), **self.synth))
+
+    def setup(self, stage: str | None = None) -> None:
+        self.prepare_data()
 
     def split_of_regions(self) -> dict[str, list[Path]]:
         seqs = find_sequences(self.root)

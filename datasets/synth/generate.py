@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 import zlib
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -310,44 +311,82 @@ def run_world(job: WorldJob, shard: tuple[int, int] = (0, 1), log=print) -> dict
     }
 
 
+def world_job(
+    out: str,
+    regions: str | Sequence[str] = "swiss_midland",
+    conditions: str | Sequence[str] = "sunny",
+    altitudes_m: str | Sequence[float] = (200.0,),
+    flights: str | Sequence[str] = "barrel_roll",
+    frames: int = 900,
+    seed: int = 0,
+    width: int = 640,
+    height: int = 480,
+    hfov_deg: float = 60.0,
+    map_size_m: float | None = None,
+    origin_deg: Sequence[float] | None = None,
+    dsm_res_m: float = 2.0,
+    ortho_res_m: float = 0.5,
+    workers: int = 1,
+    vehicles: int = 6,
+    people: int = 6,
+    image_format: str = "png",
+    depth_format: str | None = "png16",
+    preset: str | None = None,
+) -> WorldJob:
+    """A `WorldJob` from plain options (the CLI's and the data configs'); lists may be comma strings."""
+
+    def names(v):
+        return tuple(v.replace(",", " ").split()) if isinstance(v, str) else tuple(v)
+
+    if origin_deg is not None:
+        lat, lon, _ = (float(v) for v in origin_deg)
+        if not (-90 <= lat <= 90 and -180 <= lon <= 360):
+            raise ConfigError(
+                f"origin {list(origin_deg)}: latitude must be in -90..90 and longitude in -180..360 degrees"
+            )
+    world = WorldConfig(
+        dsm_res_m=dsm_res_m,
+        origin_deg=tuple(float(v) for v in origin_deg) if origin_deg is not None else None,
+        size_m=(map_size_m, map_size_m) if map_size_m else None,
+        ortho=replace(WorldConfig().ortho, res_m=ortho_res_m, workers=workers),
+    )
+    common = dict(
+        camera=CameraConfig(width, height, hfov_deg), world=world,
+        targets=TargetConfig(vehicles=vehicles, trucks=min(vehicles, 1), people=people),
+        image_format=image_format, depth_format=depth_format, flights=names(flights),
+    )  # fmt: skip
+    if preset == "synthcity6-test":
+        return synthcity6_test(out, frames=frames, seed=seed, **common)
+    if preset is not None:
+        raise ConfigError(f"preset {preset!r}: the only preset is synthcity6-test")
+    return WorldJob(
+        out,
+        regions=tuple(region_names(",".join(names(regions)))),
+        conditions=names(conditions),
+        altitudes_m=tuple(float(a) for a in names(altitudes_m)),
+        frames=frames,
+        seed=seed,
+        **common,
+    )
+
+
 def job_from_args(args) -> WorldJob:
     """Build the job of the CLI arguments (the preset fills what it fixes)."""
-    cam = CameraConfig(args.width, args.height, args.hfov_deg)
     origin = None
     if args.origin:
         try:
-            lat, lon, h0 = (float(v) for v in args.origin.replace(",", " ").split())
+            origin = tuple(float(v) for v in args.origin.replace(",", " ").split())
+            if len(origin) != 3:
+                raise ValueError
         except ValueError:
             raise ConfigError(
                 f"--origin {args.origin!r}: give 'lat_deg,lon_deg,h0', e.g. 46.75,7.63,610"
             ) from None
-        if not (-90 <= lat <= 90 and -180 <= lon <= 360):
-            raise ConfigError(
-                f"--origin {args.origin!r}: latitude must be in -90..90 and longitude in -180..360 degrees"
-            )
-        origin = (lat, lon, h0)
-    world = WorldConfig(
-        dsm_res_m=args.dsm_res,
-        origin_deg=origin,
-        size_m=(args.map_size, args.map_size) if args.map_size else None,
-        ortho=replace(WorldConfig().ortho, res_m=args.ortho_res, workers=args.workers),
-    )
-    targets = TargetConfig(vehicles=args.vehicles, trucks=min(args.vehicles, 1), people=args.people)
-    depth = None if args.depth == "none" else args.depth
-    common = dict(
-        camera=cam, world=world, targets=targets, image_format=args.image_format, depth_format=depth,
-        flights=tuple(args.flights.replace(",", " ").split()),
+    return world_job(
+        args.out, regions=args.regions, conditions=args.conditions, altitudes_m=args.altitudes,
+        flights=args.flights, frames=args.frames, seed=args.seed, width=args.width, height=args.height,
+        hfov_deg=args.hfov_deg, map_size_m=args.map_size, origin_deg=origin, dsm_res_m=args.dsm_res,
+        ortho_res_m=args.ortho_res, workers=args.workers, vehicles=args.vehicles, people=args.people,
+        image_format=args.image_format, depth_format=None if args.depth == "none" else args.depth,
+        preset=args.preset,
     )  # fmt: skip
-    if args.preset == "synthcity6-test":
-        return synthcity6_test(args.out, frames=args.frames, seed=args.seed, **common)
-    if args.preset is not None:
-        raise ConfigError(f"--preset {args.preset!r}: the only preset is synthcity6-test")
-    return WorldJob(
-        args.out,
-        regions=tuple(region_names(args.regions)),
-        conditions=tuple(args.conditions.replace(",", " ").split()),
-        altitudes_m=tuple(float(a) for a in args.altitudes.replace(",", " ").split()),
-        frames=args.frames,
-        seed=args.seed,
-        **common,
-    )

@@ -8,26 +8,28 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import REPO_ROOT, TINY_SEGMAP, run_module
+from tests.conftest import REPO_ROOT, TINY_PILOT, TINY_SEGMAP, run_module
 
 EXPERIMENTS = sorted(p.stem for p in (REPO_ROOT / "configs" / "experiment").glob("*.yaml"))
 
 
-def _extra_args(experiment: str, tiny_segment_root: Path) -> list[str]:
+def _extra_args(experiment: str, request) -> list[str]:
     """What an experiment needs beyond its defaults to run on tiny data in a test."""
     if experiment.startswith("segmap"):
-        return [*TINY_SEGMAP, f"data.root={tiny_segment_root}"]
+        return [*TINY_SEGMAP, f"data.root={request.getfixturevalue('tiny_segment_root')}"]
+    if experiment.startswith("pilot"):
+        return [*TINY_PILOT, f"data.root={request.getfixturevalue('tiny_world_root')}"]
     raise AssertionError(f"add test arguments for the new experiment {experiment}")
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
-def test_every_experiment_runs_fast_dev_run(experiment, tmp_path, tiny_segment_root):
+def test_every_experiment_runs_fast_dev_run(experiment, tmp_path, request):
     result = run_module(
         "train",
         f"experiment={experiment}",
         "++trainer.fast_dev_run=true",
         f"paths.log_dir={tmp_path}",
-        *_extra_args(experiment, tiny_segment_root),
+        *_extra_args(experiment, request),
     )
     assert result.returncode == 0, result.stderr[-3000:]
     metrics = json.loads((tmp_path / "train" / experiment / "metrics.json").read_text())["metrics"]

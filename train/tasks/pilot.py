@@ -58,6 +58,22 @@ class PiLoTTask(BaseTask):
             )
         self._eval: dict[str, list] = defaultdict(list)
 
+    @staticmethod
+    def unpack(batch: dict[str, Any]) -> dict[str, Any]:
+        """The ``datasets.geoloc.GeoLocPairs`` batch in this task's terms (poses as float64)."""
+        K = batch["K"]
+        return {
+            "query_image": batch["query"],
+            "ref_image": batch["reference"],
+            "ref_depth": batch["reference_depth"][:, 0],
+            "intrinsics": torch.stack([K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2]], -1),
+            "T_ref": batch["T_cw_reference"].double(),
+            "T_prior": batch["T_cw_prior"].double(),
+            "T_query": batch["T_cw"].double(),
+            "condition": list(batch.get("condition", ["all"] * K.shape[0])),
+            "altitude_m": batch.get("altitude_m"),
+        }
+
     def _localize(self, batch: dict[str, Any], hypotheses: bool):
         return self.net(
             batch["query_image"],
