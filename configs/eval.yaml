@@ -17,6 +17,8 @@ seed: 42
 ckpt_path: ???
 # Where ckpt_path=last/best are looked up: the training run of the same name.
 train_dir: ${paths.log_dir}/train/${run_name}
+# Settings of the trained task to change for this evaluation only (e.g. baselines: [...]).
+task_overrides: {}
 monitor:
   metric: val/loss
   mode: min

@@ -115,6 +115,23 @@ class PiLoT(nn.Module):
         pyramid = self.net(torch.cat([query_image, ref_image], 0))
         pyramid_q = [(f[:B], c[:B]) for f, c in pyramid]
         pyramid_r = [(f[B:], c[B:]) for f, c in pyramid]
+        return self.localize_pyramids(
+            pyramid_q, pyramid_r, ref_image, ref_depth, intrinsics, T_ref, T_prior, hypotheses, generator
+        )
+
+    def localize_pyramids(
+        self,
+        pyramid_q: list[tuple[Tensor, Tensor]],
+        pyramid_r: list[tuple[Tensor, Tensor]],
+        ref_image: Tensor,
+        ref_depth: Tensor,
+        intrinsics: Tensor,
+        T_ref: Tensor,
+        T_prior: Tensor,
+        hypotheses: bool = True,
+        generator: torch.Generator | None = None,
+    ) -> Localization:
+        """JNGO on given feature pyramids (learned ones, or e.g. grey intensities for the baseline)."""
         weights = image_gradient_magnitude(ref_image) if self.texture_weighted_anchors else None
         anchors_w, _, valid = sample_anchors(
             ref_depth.double(), intrinsics.double(), T_ref.double(), self.n_anchors, weights, generator
@@ -156,3 +173,13 @@ class PiLoT(nn.Module):
 
     def parity_inputs(self, generator: torch.Generator) -> tuple[Tensor]:
         return self.net.parity_inputs(generator)
+
+
+def grey_pyramid(image: Tensor) -> list[tuple[Tensor, Tensor]]:
+    """Raw grey intensities at 1/4, 1/2, 1 with confidence 1: the "LM on pixels" baseline's features."""
+    grey = image.mean(1, keepdim=True)
+    out = []
+    for scale in LEVEL_SCALES:
+        g = grey if scale == 1.0 else torch.nn.functional.interpolate(grey, scale_factor=scale, mode="area")
+        out.append((g, torch.ones_like(g)))
+    return out

@@ -132,6 +132,10 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         raise ConfigError("ckpt_path is required: pass ckpt_path=<file.ckpt> or ckpt_path=last")
     family = OmegaConf.select(cfg, "model._target_")
     task, checkpoint = load_task(ckpt_path, expected_family=family_of_task(family))
+    for key, value in (cfg.get("task_overrides") or {}).items():  # evaluation-only switches (baselines ...)
+        if key not in task.hparams:
+            raise ConfigError(f"task_overrides.{key}: the task has no such setting; valid: {', '.join(sorted(task.hparams))}")
+        task.hparams[key] = OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
     saved_model_cfg = OmegaConf.create(checkpoint["uavloc"]["config"]["model"])
     with open_dict(cfg):
         cfg.model = saved_model_cfg  # the checkpoint's architecture wins over the current YAML

@@ -49,3 +49,9 @@ def write_json_atomic(path: str | os.PathLike, obj: Any, indent: int = 2) -> Non
     text = json.dumps(obj, indent=indent, sort_keys=True, allow_nan=False)
     with atomic_write(path, "w", encoding="utf-8") as handle:
         handle.write(text + "\n")
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+    """Write UTF-8 ``text`` to ``path`` atomically."""
+    with atomic_text_file(path) as handle:
+        handle.write(text)

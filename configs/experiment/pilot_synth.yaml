@@ -14,3 +14,6 @@ trainer:
 model:
   optimizer:
     lr: 0.0003
+# python -m train.eval experiment=pilot_synth ckpt_path=best scores these too:
+task_overrides:
+  baselines: [single_hypothesis, grey_lm, sift_pnp, orb_pnp]

@@ -45,3 +45,5 @@ level_gates_px: [1.0e9, 40.0, 20.0]
 # Training from the prior alone (M=1) is PixLoc's recipe; evaluation always uses the hypotheses.
 train_with_hypotheses: false
 log_images_every_n_steps: 100
+# Baselines the test pass also runs on the same pairs: single_hypothesis, grey_lm, sift_pnp, orb_pnp.
+baselines: []

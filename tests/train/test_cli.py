@@ -177,3 +177,35 @@ def test_export_refuses_a_checkpoint_of_another_family_and_a_missing_file(traine
         "export", "experiment=segmap_synth", f"ckpt_path={bogus}", f"paths.log_dir={trained_run}"
     )
     assert result.returncode == 2 and "not a readable checkpoint" in result.stderr
+
+
+def test_pilot_train_eval_with_baselines_and_export(tmp_path, tiny_world_root):
+    common = [f"paths.log_dir={tmp_path}", f"data.root={tiny_world_root}", *TINY_PILOT]
+    trained = run_module(
+        "train",
+        "experiment=pilot_synth",
+        "trainer.max_epochs=1",
+        "trainer.limit_train_batches=2",
+        "test=false",
+        *common,
+    )
+    assert trained.returncode == 0, trained.stderr[-3000:]
+    evaluated = run_module("train.eval", "experiment=pilot_synth", "ckpt_path=best", *common)
+    assert evaluated.returncode == 0, evaluated.stderr[-3000:]
+    out = tmp_path / "eval" / "pilot_synth"
+    metrics = json.loads((out / "metrics.json").read_text())["metrics"]
+    for method in ("", "single_hypothesis/", "grey_lm/", "sift_pnp/", "orb_pnp/", "prior/"):
+        assert f"test/{method}recall_5m_5deg" in metrics, method
+    table = (out / "pilot_results.md").read_text()
+    assert "| all | pilot |" in table and "| all | sift_pnp |" in table
+    assert (out / "plots" / "convergence_basin.png").is_file()
+    exported = run_module(
+        "export", "experiment=pilot_synth", "ckpt_path=best", f"paths.log_dir={tmp_path}", *TINY_PILOT[:2]
+    )
+    assert exported.returncode == 0, exported.stderr[-3000:]
+    from uavloc.model import load
+
+    model = load(tmp_path / "export" / "pilot_synth" / "pilot_synth.onnx", family="pilot")
+    outputs = model.run(image=np.random.default_rng(0).random((1, 3, 64, 80), dtype=np.float32))
+    assert outputs["features2"].shape == (1, 32, 64, 80) and outputs["features0"].shape == (1, 32, 16, 20)
+    assert model.metadata.preprocessing["lm_iterations"] == [2, 3, 4]
