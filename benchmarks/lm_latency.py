@@ -22,6 +22,8 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._common import machine, print_table  # noqa: E402
 from models.lm import JNGO, LevelInputs  # noqa: E402
 from models.pose_sampling import rotation_aware_hypotheses  # noqa: E402
+from uavloc.localization.jngo import JNGO as NumpyJNGO  # noqa: E402
+from uavloc.localization.jngo import LevelMaps  # noqa: E402
 
 PAPER = {512: (14.9, 8.44), 256: (10.4, 8.35), 128: (8.8, 8.27)}
 
@@ -30,8 +32,10 @@ def problem(size: int, m: int, n: int, c: int):
     g = torch.Generator().manual_seed(0)
     features = torch.nn.functional.normalize(torch.randn(1, c, size, size, generator=g), dim=1)
     level = LevelInputs(
-        features, torch.rand(1, 1, size, size, generator=g),
-        torch.nn.functional.normalize(torch.randn(1, n, c, generator=g), dim=-1), torch.ones(1, n),
+        features,
+        torch.rand(1, 1, size, size, generator=g),
+        torch.nn.functional.normalize(torch.randn(1, n, c, generator=g), dim=-1),
+        torch.ones(1, n),
         torch.tensor([[size * 0.8, size * 0.8, size / 2 - 0.5, size / 2 - 0.5]]),
     )
     anchors = torch.cat([torch.rand(1, n, 2, generator=g) * 200 - 100, torch.zeros(1, n, 1)], -1)
@@ -43,6 +47,17 @@ def problem(size: int, m: int, n: int, c: int):
     return level, anchors, hyps
 
 
+def median_ms(fn, repeats: int) -> float:
+    for _ in range(3):
+        fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return 1000 * sorted(times)[len(times) // 2]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[128, 256, 512])
@@ -51,25 +66,32 @@ def main() -> None:
     parser.add_argument("--channels", type=int, default=32)
     parser.add_argument("--repeats", type=int, default=20)
     args = parser.parse_args()
-    lm = JNGO().eval()
+    lm, lm_np = JNGO().eval(), NumpyJNGO()
     rows = []
     for size in args.sizes:
         for m in args.hypotheses:
             level, anchors, T = problem(size, m, args.anchors, args.channels)
+            level_np = LevelMaps(
+                level.query_features[0].permute(1, 2, 0).numpy(), level.query_confidence[0, 0].numpy(),
+                level.ref_features[0].numpy(), level.ref_confidence[0].numpy(), level.intrinsics[0].numpy(),
+            )  # fmt: skip
+            anchors_np, T_np = anchors[0].numpy(), T[0].double().numpy()
             with torch.no_grad():
-                for _ in range(3):
-                    lm.step(level, anchors, T)
-                times = []
-                for _ in range(args.repeats):
-                    start = time.perf_counter()
-                    lm.step(level, anchors, T)
-                    times.append(time.perf_counter() - start)
-            times.sort()
+                t_torch = median_ms(lambda: lm.step(level, anchors, T), args.repeats)  # noqa: B023
+            t_numpy = median_ms(lambda: lm_np.step(level_np, anchors_np, T_np), args.repeats)  # noqa: B023
             onnx, cpp = PAPER.get(size, ("-", "-"))
-            rows.append([size, m, args.anchors, 1000 * times[len(times) // 2], onnx, cpp])
+            rows.append([size, m, args.anchors, t_torch, t_numpy, onnx, cpp])
     print_table(
-        f"JNGO: one LM iteration, PyTorch CPU float32 ({machine()}; torch threads {torch.get_num_threads()})",
-        ["image px", "hypotheses M", "anchors N", "ms / iteration", "paper ONNX RT ms", "paper C++ ms"],
+        f"JNGO: one LM iteration, CPU float32 ({machine()}; torch threads {torch.get_num_threads()})",
+        [
+            "image px",
+            "hypotheses M",
+            "anchors N",
+            "PyTorch ms/iter",
+            "runtime numpy ms/iter",
+            "paper ONNX RT ms",
+            "paper C++ ms",
+        ],
         rows,
     )
 

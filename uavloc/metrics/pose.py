@@ -18,8 +18,8 @@ def camera_centres(T_cw: np.ndarray) -> np.ndarray:
 def pose_errors(T_est: np.ndarray, T_gt: np.ndarray) -> dict[str, np.ndarray]:
     """Per-frame translation error (m, camera centres), rotation error and yaw error (deg).
 
-    Yaw error is the heading difference of the optical axes projected on the world horizontal
-    (world z up), wrapped to [0, 180]; NaN for a camera looking straight down.
+    Yaw error is the heading part of the world-frame relative rotation ``R_wc_est R_wc_gt^T``
+    (its ZYX yaw about the world vertical, z up), in [0, 180]; defined for nadir views too.
     """
     T_est, T_gt = np.asarray(T_est, dtype=np.float64), np.asarray(T_gt, dtype=np.float64)
     if T_est.shape != T_gt.shape or T_est.shape[-2:] != (4, 4):
@@ -28,13 +28,8 @@ def pose_errors(T_est: np.ndarray, T_gt: np.ndarray) -> dict[str, np.ndarray]:
     R_rel = T_est[..., :3, :3] @ np.swapaxes(T_gt[..., :3, :3], -1, -2)
     cos = np.clip((np.trace(R_rel, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0)
     r_err = np.degrees(np.arccos(cos))
-
-    def heading(T):
-        forward = T[..., 2, :3]  # camera z axis in world coordinates = third row of R_cw
-        flat = np.linalg.norm(forward[..., :2], axis=-1)
-        return np.where(flat > 1e-6, np.arctan2(forward[..., 0], forward[..., 1]), np.nan)
-
-    yaw = np.degrees(np.abs(np.angle(np.exp(1j * (heading(T_est) - heading(T_gt))))))
+    R_world = np.swapaxes(T_est[..., :3, :3], -1, -2) @ T_gt[..., :3, :3]  # R_wc_est R_wc_gt^T
+    yaw = np.degrees(np.abs(np.arctan2(R_world[..., 1, 0], R_world[..., 0, 0])))
     return {"translation_m": t_err, "rotation_deg": r_err, "yaw_deg": yaw}
 
 

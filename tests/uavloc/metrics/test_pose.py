@@ -40,6 +40,13 @@ def test_yaw_error_is_the_heading_difference():
         _pose(turned.as_matrix(), np.zeros(3))[None], _pose(base.as_matrix(), np.zeros(3))[None]
     )
     assert err["yaw_deg"][0] == pytest.approx(170.0, abs=1e-6)
+    # A nadir camera turned 30 deg about the vertical: still a 30 deg yaw error.
+    nadir = Rotation.from_euler("x", 180, degrees=True)
+    err = pose_errors(
+        _pose((Rotation.from_euler("z", 30, degrees=True) * nadir).as_matrix(), np.zeros(3))[None],
+        _pose(nadir.as_matrix(), np.zeros(3))[None],
+    )
+    assert err["yaw_deg"][0] == pytest.approx(30.0, abs=1e-6)
 
 
 def test_recalls_count_failures_as_misses():
