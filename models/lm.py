@@ -193,14 +193,12 @@ class JNGO(nn.Module):
             points_c
         )  # [B,M,N,2,6]
         ju, jv = J[..., 0, :], J[..., 1, :]
-        wju, wjv = weight[..., None] * ju, weight[..., None] * jv
-        H = (
-            torch.einsum("bmni,bmnj->bmij", wju * axx[..., None], ju)
-            + torch.einsum("bmni,bmnj->bmij", wju * axy[..., None], jv)
-            + torch.einsum("bmni,bmnj->bmij", wjv * axy[..., None], ju)
-            + torch.einsum("bmni,bmnj->bmij", wjv * ayy[..., None], jv)
-        )
-        g = (wju * bx[..., None] + wjv * by[..., None]).sum(2)
+        # H = sum_n [ju jv] (w A_n) [ju jv]^T as one batched matmul over the stacked 2N rows.
+        rows = torch.cat([ju, jv], dim=2)  # [B,M,2N,6]
+        lu = weight[..., None] * (axx[..., None] * ju + axy[..., None] * jv)
+        lv = weight[..., None] * (axy[..., None] * ju + ayy[..., None] * jv)
+        H = rows.transpose(-1, -2) @ torch.cat([lu, lv], dim=2)
+        g = (rows.transpose(-1, -2) @ torch.cat([weight * bx, weight * by], dim=2)[..., None])[..., 0]
         return H, g
 
     def solve(self, H: Tensor, g: Tensor) -> Tensor:

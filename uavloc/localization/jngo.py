@@ -163,14 +163,13 @@ class JNGO:
         jv = fy * np.stack(
             [-(inv_z * z + yn * y * inv_z), yn * x * inv_z, x * inv_z, zero, inv_z, -yn * inv_z], -1
         )
+        # H = sum_n [ju jv] (w A_n) [ju jv]^T as one batched matmul over the stacked 2N rows.
+        rows = np.concatenate([ju, jv], axis=1)  # [M,2N,6]
         w = weight[..., None]
-        H = (
-            np.einsum("mni,mnj->mij", w * axx[..., None] * ju, ju)
-            + np.einsum("mni,mnj->mij", w * axy[..., None] * ju, jv)
-            + np.einsum("mni,mnj->mij", w * axy[..., None] * jv, ju)
-            + np.einsum("mni,mnj->mij", w * ayy[..., None] * jv, jv)
-        )
-        g = (w * (ju * bx[..., None] + jv * by[..., None])).sum(1)
+        lu = w * (axx[..., None] * ju + axy[..., None] * jv)
+        lv = w * (axy[..., None] * ju + ayy[..., None] * jv)
+        H = np.swapaxes(rows, -1, -2) @ np.concatenate([lu, lv], axis=1)
+        g = np.einsum("mki,mk->mi", rows, np.concatenate([weight * bx, weight * by], axis=1))
         return H, g
 
     def solve(self, H: np.ndarray, g: np.ndarray) -> np.ndarray:
