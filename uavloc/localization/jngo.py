@@ -42,26 +42,31 @@ def robust_cost(squared: np.ndarray, kind: str = "huber", scale: float = 0.1, al
     raise InputError(f"robust loss {kind!r} unknown; choose one of {', '.join(ROBUST_LOSSES)}")
 
 
-def sample_maps(maps: np.ndarray, uv: np.ndarray, with_gradients: bool = False):
-    """Bilinear samples [P,K] of channel-last ``maps`` [H,W,K] at ``uv`` [P,2] (border-clamped),
-    the interpolant's d/du, d/dv when asked, and the inside mask [P]."""
-    height, width, K = maps.shape
+def bilinear_corners(height: int, width: int, uv: np.ndarray):
+    """Flat indices [4,P] of the four taps (00, 10, 01, 11) around ``uv`` [P,2] (border-clamped), the
+    fractional offsets a, b [P,1] and the inside mask [P]."""
     u = np.clip(uv[:, 0], 0, width - 1)
     v = np.clip(uv[:, 1], 0, height - 1)
     u0 = np.minimum(np.floor(u), max(width - 2, 0))
     v0 = np.minimum(np.floor(v), max(height - 2, 0))
-    a, b = (u - u0)[:, None].astype(maps.dtype), (v - v0)[:, None].astype(maps.dtype)
+    a, b = (u - u0)[:, None], (v - v0)[:, None]
     right, down = int(width > 1), width * int(height > 1)
     base = v0.astype(np.int64) * width + u0.astype(np.int64)
-    index = (base[:, None] + np.array([0, right, down, down + right])).reshape(-1)
-    f00, f10, f01, f11 = np.take(maps.reshape(-1, K), index, axis=0).reshape(-1, 4, K).transpose(1, 0, 2)
-    d_top, d_bottom = f10 - f00, f11 - f01
-    top = f00 + a * d_top
-    dv = f01 + a * d_bottom - top
-    values = top + b * dv
-    grads = (d_top + b * (d_bottom - d_top), dv) if with_gradients else None
+    index = np.array([0, right, down, down + right])[:, None] + base[None]
     inside = (uv[:, 0] >= 0) & (uv[:, 0] <= width - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= height - 1)
-    return values, grads, inside
+    return index, a, b, inside
+
+
+def sample_maps(maps: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bilinear samples [P,K] of channel-last ``maps`` [H,W,K] at ``uv`` [P,2] and the inside mask [P]."""
+    height, width, K = maps.shape
+    index, a, b, inside = bilinear_corners(height, width, uv)
+    a, b = a.astype(maps.dtype), b.astype(maps.dtype)
+    f00, f10, f01, f11 = np.take(
+        np.ascontiguousarray(maps).reshape(-1, K), index.reshape(-1), axis=0
+    ).reshape(4, -1, K)
+    top = f00 + a * (f10 - f00)
+    return top + b * (f01 + a * (f11 - f01) - top), inside
 
 
 @dataclass
@@ -73,10 +78,45 @@ class LevelMaps:
     ref_features: np.ndarray  # [N,C]
     ref_confidence: np.ndarray  # [N]
     intrinsics: np.ndarray  # (fx, fy, cx, cy) at this level
-    maps: np.ndarray = field(init=False, repr=False)
+    rows: np.ndarray = field(init=False, repr=False)  # [H*W,C] contiguous feature rows
+    confidence_flat: np.ndarray = field(init=False, repr=False)  # [H*W]
 
     def __post_init__(self) -> None:
-        self.maps = np.ascontiguousarray(np.concatenate([self.features, self.confidence[..., None]], -1))
+        height, width, C = self.features.shape
+        self.rows = np.ascontiguousarray(self.features).reshape(height * width, C)
+        self.confidence_flat = np.ascontiguousarray(self.confidence, dtype=self.rows.dtype).reshape(-1)
+
+    def residual_sums(self, uv: np.ndarray, with_gradients: bool) -> dict[str, np.ndarray]:
+        """Per-point sums over channels of the residual ``f_q(uv) - f_ref`` and its image gradients.
+
+        uv [M,N,2]. Returns rr (= |r|^2), and with gradients gxgx, gxgy, gygy, gxr, gyr, all [M,N],
+        plus the sampled query confidence and the inside mask. Only these sums enter the normal
+        equations (DESIGN.md cost note), so the [M,N,C] gradients are reduced as soon as they exist:
+        one gather of the four taps, then ``einsum`` over channels (no [M,N,C,6] Jacobian).
+        """
+        M, N = uv.shape[:2]
+        height, width, C = self.features.shape
+        index, a, b, inside = bilinear_corners(height, width, uv.reshape(-1, 2))
+        a, b = a.astype(self.rows.dtype), b.astype(self.rows.dtype)
+        f00, f10, f01, f11 = np.take(self.rows, index.reshape(-1), axis=0).reshape(4, M * N, C)
+        d_top, d_bottom = f10 - f00, f11 - f01
+        top = f00 + a * d_top
+        gy = f01 + a * d_bottom - top
+        r = top + b * gy - np.broadcast_to(self.ref_features[None], (M, N, C)).reshape(M * N, C)
+        c00, c10, c01, c11 = np.take(self.confidence_flat, index)
+        c_top = c00 + a[:, 0] * (c10 - c00)
+        conf = c_top + b[:, 0] * (c01 + a[:, 0] * (c11 - c01) - c_top)
+        out = {"rr": np.einsum("pc,pc->p", r, r), "confidence": conf, "inside": inside}
+        if with_gradients:
+            gx = d_top + b * (d_bottom - d_top)
+            out.update(
+                gxgx=np.einsum("pc,pc->p", gx, gx),
+                gxgy=np.einsum("pc,pc->p", gx, gy),
+                gygy=np.einsum("pc,pc->p", gy, gy),
+                gxr=np.einsum("pc,pc->p", gx, r),
+                gyr=np.einsum("pc,pc->p", gy, r),
+            )
+        return {k: v.reshape(M, N) for k, v in out.items()}
 
 
 @dataclass
@@ -116,32 +156,22 @@ class JNGO:
         )
 
     def _residuals(self, level: LevelMaps, anchors: np.ndarray, T: np.ndarray, with_gradients: bool):
-        M, N, C = T.shape[0], anchors.shape[0], level.ref_features.shape[1]
         points_c = np.einsum("mij,nj->mni", T[:, :3, :3], anchors) + T[:, None, :3, 3]
         z = points_c[..., 2]
         front = z > 1e-6
         inv_z = 1.0 / np.maximum(z, 1e-6)
         fx, fy, cx, cy = level.intrinsics
         uv = np.stack([fx * points_c[..., 0] * inv_z + cx, fy * points_c[..., 1] * inv_z + cy], -1)
-        samples, grads, inside = sample_maps(
-            level.maps, uv.reshape(-1, 2).astype(level.maps.dtype), with_gradients
-        )
-        samples = samples.reshape(M, N, C + 1)
-        residual = samples[..., :C] - level.ref_features[None]
+        sums = level.residual_sums(uv.astype(level.rows.dtype), with_gradients)
         rho, w_robust = robust_cost(
-            (residual * residual).sum(-1).astype(np.float64),
-            self.robust,
-            self.robust_scale,
-            self.robust_alpha,
+            sums["rr"].astype(np.float64), self.robust, self.robust_scale, self.robust_alpha
         )
-        valid = (front & inside.reshape(M, N)).astype(np.float64)
-        support = valid * (samples[..., C] * level.ref_confidence[None] if self.use_confidence else 1.0)
-        if grads is not None:
-            grads = tuple(g.reshape(M, N, C + 1)[..., :C] for g in grads)
-        return points_c, inv_z, residual, grads, rho, w_robust * support, support, valid
+        valid = (front & sums["inside"]).astype(np.float64)
+        support = valid * (sums["confidence"] * level.ref_confidence[None] if self.use_confidence else 1.0)
+        return points_c, inv_z, sums, rho, w_robust * support, support, valid
 
     def cost(self, level: LevelMaps, anchors: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        _, _, _, _, rho, _, support, valid = self._residuals(level, anchors, T, False)
+        _, _, _, rho, _, support, valid = self._residuals(level, anchors, T, False)
         fraction = valid.mean(-1)
         cost = (support * rho).sum(-1) / np.maximum(support.sum(-1), 1e-9)
         return np.where(fraction >= self.min_valid_fraction, cost, np.inf), fraction
@@ -149,9 +179,8 @@ class JNGO:
     def normal_equations(
         self, level: LevelMaps, anchors: np.ndarray, T: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        points_c, inv_z, residual, (gx, gy), _, weight, _, _ = self._residuals(level, anchors, T, True)
-        axx, axy, ayy = ((gx * gx).sum(-1), (gx * gy).sum(-1), (gy * gy).sum(-1))
-        bx, by = (gx * residual).sum(-1), (gy * residual).sum(-1)
+        points_c, inv_z, sums, _, weight, _, _ = self._residuals(level, anchors, T, True)
+        axx, axy, ayy, bx, by = (sums[k] for k in ("gxgx", "gxgy", "gygy", "gxr", "gyr"))
         fx, fy = level.intrinsics[:2]
         x, y, z = points_c[..., 0], points_c[..., 1], points_c[..., 2]
         xn, yn = x * inv_z, y * inv_z
