@@ -27,10 +27,10 @@ import torch
 from torch.utils.data import Dataset
 
 from datasets.datamodule import GroupSplitDataModule, split_groups
-from datasets.geoloc.reader import Sequence, find_sequences
 from datasets.samplers import split_keys
 from uavloc.errors import ConfigError, DataError
 from uavloc.geometry import se3_exp
+from uavloc.sequence.reader import Sequence, find_sequences
 
 
 @dataclass(frozen=True)
@@ -158,7 +158,9 @@ class GeoLocDataModule(GroupSplitDataModule):
         self.root = root
         self.synthesize_if_missing = synthesize_if_missing
         self.synth = dict(synth or {})
-        self.perturbation = PriorPerturbation(**perturbation) if isinstance(perturbation, Mapping) else perturbation
+        self.perturbation = (
+            PriorPerturbation(**perturbation) if isinstance(perturbation, Mapping) else perturbation
+        )
         self.image_size = tuple(image_size) if image_size is not None else None
         self.test_regions = list(test_regions) if test_regions else None
 

@@ -22,9 +22,8 @@ import numpy as np
 from uavloc.errors import DataError
 from uavloc.geometry import LocalFrame, PinholeCamera
 from uavloc.io_atomic import atomic_text_file, write_bytes_atomic, write_json_atomic
-
-from .manifest import make_manifest
-from .poses import T_cw_to_pilot_pose
+from uavloc.sequence.manifest import make_manifest
+from uavloc.sequence.poses import T_cw_to_pilot_pose
 
 SIDECARS = ".frames"
 

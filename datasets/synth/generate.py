@@ -11,7 +11,7 @@ subset of frames or shards gives the same bytes as the full run.
 Layout::
 
     <out>/maps/<region>/                 save_region (day + night GeoMap, ground.npy, world.json)
-    <out>/sequences/<group>_<condition>/ a geo-localization sequence (datasets/geoloc/manifest.py)
+    <out>/sequences/<group>_<condition>/ a geo-localization sequence (uavloc/sequence/manifest.py)
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from datasets.geoloc.reader import Sequence
+from uavloc.sequence.reader import Sequence
 from uavloc.errors import DataError
 from uavloc.geometry import invert, split_pose
 

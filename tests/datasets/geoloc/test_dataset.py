@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from datasets.geoloc.dataset import GeoLocDataModule, GeoLocPairs, PriorPerturbation
-from datasets.geoloc.reader import Sequence, find_sequences
 from tests.datasets.synth.helpers import tiny_job
 from uavloc.geometry import invert, se3_log
+from uavloc.sequence.reader import Sequence, find_sequences
 
 pytest.importorskip("uavloc.render")
 

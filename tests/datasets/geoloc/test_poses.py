@@ -7,9 +7,9 @@ import pymap3d
 import pytest
 from scipy.spatial.transform import Rotation
 
-from datasets.geoloc.poses import T_cw_to_pilot_pose, pilot_euler_to_R_enu_cam, pilot_pose_to_T_cw
 from uavloc.errors import InputError
 from uavloc.geometry import LocalFrame, invert, split_pose
+from uavloc.sequence.poses import T_cw_to_pilot_pose, pilot_euler_to_R_enu_cam, pilot_pose_to_T_cw
 
 FRAME = LocalFrame.from_deg(22.2078, 114.2604, 12.0)
 

@@ -8,10 +8,10 @@ import shutil
 import numpy as np
 import pytest
 
-from datasets.geoloc.reader import Sequence, find_sequences
 from datasets.geoloc.writer import SequenceWriter
 from uavloc.errors import DataError
 from uavloc.geometry import LocalFrame, PinholeCamera, T_cw_from_attitude, gimbal_R_bc, invert, split_pose
+from uavloc.sequence.reader import Sequence, find_sequences
 
 FRAME = LocalFrame.from_deg(46.75, 7.63, 610.0)
 CAM = PinholeCamera(32, 24, 30.0, 30.0, 15.5, 11.5)

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from datasets.geoloc.reader import Sequence, find_sequences
 from datasets.geoloc.writer import SequenceWriter
 from datasets.synth.generate import groups, run_world, synthcity6_test
 from tests.conftest import run_module
+from uavloc.sequence.reader import Sequence, find_sequences
 
 from .helpers import TINY_WORLD, tiny_job
 

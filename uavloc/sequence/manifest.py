@@ -29,7 +29,7 @@ FORMAT_VERSION = 1
 POSE_CONVENTION = (
     "PiLoT: R_enu_cam = Rz(yaw) Ry(roll) Rx(pitch) of an OpenGL camera (x right, y up, z back) in the ENU "
     "tangent frame at the camera's lon/lat; OpenCV camera = that with y, z flipped; alt = WGS84 ellipsoidal "
-    "height; all zeros = nadir with image top north (datasets/geoloc/poses.py)"
+    "height; all zeros = nadir with image top north (uavloc/sequence/poses.py)"
 )
 UNITS = {
     "lon_lat": "deg (WGS84)",
