@@ -1,0 +1,1 @@
+"""Detection data: YOLO and COCO readers/writers, the Halmstad converter, augmentation, the DataModule."""
