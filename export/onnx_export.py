@@ -66,7 +66,7 @@ def export_onnx(
     module = net.export_module().eval()
     generator = torch.Generator().manual_seed(seed)
     example = net.random_export_inputs(trace_batch_size, generator)
-    proto = _trace(module, example, spec, opset, dynamo)
+    proto = _trace(module, example, spec, opset, dynamo if spec.dynamo is None else spec.dynamo)
     onnx.checker.check_model(proto, full_check=True)
     # Fresh inputs of another batch size: catches a batch axis that was baked in at trace time.
     if hasattr(net, "parity_inputs"):
@@ -75,7 +75,9 @@ def export_onnx(
         parity_inputs = net.random_export_inputs(
             parity_batch_size if spec.dynamic_batch else trace_batch_size, generator
         )
-    parity = check_parity(module, proto, spec, parity_inputs)
+    # A family whose outputs vary in length (detectors) checks parity its own way, e.g. by matching.
+    checker = getattr(net, "check_export_parity", None) or check_parity
+    parity = checker(module, proto, spec, parity_inputs)
     metadata = ModelMetadata(
         family=spec.family,
         model_name=model_name,

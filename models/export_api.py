@@ -32,6 +32,9 @@ class ExportSpec:
     class_names: list[str] = field(default_factory=list)
     normalization: dict[str, Any] = field(default_factory=dict)
     preprocessing: dict[str, Any] = field(default_factory=dict)
+    # Exporter the family needs regardless of the config (e.g. False for torchvision's detectors,
+    # which export with the TorchScript-based one); None = the config's ``export.dynamo``.
+    dynamo: bool | None = None
 
 
 @runtime_checkable

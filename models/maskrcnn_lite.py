@@ -1,0 +1,352 @@
+"""Mask R-CNN-lite: torchvision's ``MaskRCNN`` on a light backbone + FPN (papers/002 sections 2.4, 3.4).
+
+Backbones (``backbone=``):
+
+- ``mobilenet_v3_large_fpn``: torchvision MobileNetV3-Large, its last two stages (strides 16/32)
+  into an FPN plus a max-pool level, as torchvision's ``fasterrcnn_mobilenet_v3_large_fpn``;
+- ``mobileone_s0_fpn``: the project's timm MobileOne-S0 encoder (as in ``models/mobileone_unet``),
+  strides 8/16/32 into an FPN plus a max-pool level; reparameterised before export;
+- ``resnet50_fpn``: torchvision's ResNet-50 FPN (the thesis's model; the benchmark's reference).
+
+Lite settings (input size, RPN proposals, box representation size, mask head width, detections
+per image) are constructor arguments, i.e. config keys. Nothing is downloaded: all builders get
+``weights=None``; ``weights_path`` (a full state dict of this class or of a torchvision Mask
+R-CNN; non-matching shapes are skipped, as the thesis loads "only the same parts") and
+``backbone_weights_path`` (the backbone body) load local files.
+
+Labels follow torchvision: 0 is background, class ``c`` of ``class_names`` is label ``c + 1``.
+The exported graph (TorchScript exporter, ``dynamo=False``; batch 1, dynamic H and W) takes an RGB
+image in [0, 1] and returns ``boxes [N,4]`` (x1 y1 x2 y2, pixels of the input), ``labels [N]``,
+``scores [N]`` and ``masks [N,1,H,W]`` (probabilities pasted into the image); N may be 0.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections import OrderedDict
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+from torch import nn
+from torchvision.models.detection import MaskRCNN
+from torchvision.models.detection.anchor_utils import AnchorGenerator
+from torchvision.models.detection.backbone_utils import BackboneWithFPN, resnet_fpn_backbone
+from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
+from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
+from torchvision.ops import FeaturePyramidNetwork, MultiScaleRoIAlign
+from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
+
+from models.export_api import ExportSpec
+from models.registry import register_model
+from uavloc.model_metadata import TensorSpec
+
+FAMILY = "maskrcnn"
+BACKBONES = ("mobilenet_v3_large_fpn", "mobileone_s0_fpn", "resnet50_fpn")
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+class TimmFPNBackbone(nn.Module):
+    """A timm ``features_only`` encoder + torchvision FPN with ``out_channels`` (MaskRCNN's contract)."""
+
+    def __init__(self, name: str, out_indices: Sequence[int], fpn_channels: int, weights_path: str | None):
+        super().__init__()
+        import timm
+
+        kwargs = {}
+        if weights_path:  # local weights only
+            kwargs = dict(pretrained=True, pretrained_cfg_overlay=dict(file=str(weights_path)))
+        self.body = timm.create_model(name, features_only=True, out_indices=tuple(out_indices), **kwargs)
+        self.fpn = FeaturePyramidNetwork(
+            self.body.feature_info.channels(), fpn_channels, extra_blocks=LastLevelMaxPool()
+        )
+        self.out_channels = int(fpn_channels)
+
+    def forward(self, x: torch.Tensor) -> OrderedDict[str, torch.Tensor]:
+        features = self.body(x)
+        return self.fpn(OrderedDict((str(i), f) for i, f in enumerate(features)))
+
+
+def _mobilenet_backbone(fpn_channels: int, trainable_layers: int, weights_path: str | None) -> nn.Module:
+    """MobileNetV3-Large FPN as torchvision's ``_mobilenet_extractor`` but with a settable FPN width."""
+    from torchvision.models import mobilenet_v3_large
+
+    body = mobilenet_v3_large(weights=None).features
+    if weights_path:
+        _load_partial(body, weights_path, prefix_candidates=("features.", "backbone.body.", ""))
+    stage_indices = [0] + [i for i, b in enumerate(body) if getattr(b, "_is_cn", False)] + [len(body) - 1]
+    num_stages = len(stage_indices)
+    freeze_before = len(body) if trainable_layers == 0 else stage_indices[num_stages - trainable_layers]
+    for block in body[:freeze_before]:
+        for p in block.parameters():
+            p.requires_grad_(False)
+    returned = [num_stages - 2, num_stages - 1]
+    return_layers = {f"{stage_indices[k]}": str(v) for v, k in enumerate(returned)}
+    in_channels = [body[stage_indices[i]].out_channels for i in returned]
+    return BackboneWithFPN(body, return_layers, in_channels, fpn_channels, extra_blocks=LastLevelMaxPool())
+
+
+def _load_partial(module: nn.Module, path: str | Path, prefix_candidates: Sequence[str] = ("",)) -> int:
+    """Load the tensors of a local state dict whose names and shapes match; returns how many."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: weights file not found; fix: pass a local .pth state dict or null")
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    state = state.get("state_dict", state.get("model", state)) if isinstance(state, dict) else state
+    own = module.state_dict()
+    taken = {}
+    for key, value in state.items():
+        for prefix in prefix_candidates:
+            name = key[len(prefix) :] if key.startswith(prefix) else None
+            if name is not None and name in own and own[name].shape == value.shape:
+                taken[name] = value
+                break
+    if not taken:
+        raise ValueError(
+            f"{path}: no tensor matches this model by name and shape; fix: pass matching weights"
+        )
+    module.load_state_dict(taken, strict=False)
+    return len(taken)
+
+
+class MaskRCNNExport(nn.Module):
+    """One image [1,3,H,W] in [0,1] -> (boxes, labels, scores, masks): the exported graph."""
+
+    def __init__(self, detector: MaskRCNN):
+        super().__init__()
+        self.detector = detector
+
+    def forward(self, image: torch.Tensor):
+        out = self.detector([image[0]])[0]
+        return out["boxes"], out["labels"], out["scores"], out["masks"]
+
+
+@register_model("maskrcnn_lite")
+class MaskRCNNLite(nn.Module):
+    """torchvision Mask R-CNN with lite settings; ``forward(images, targets=None)`` as torchvision's."""
+
+    family = FAMILY
+
+    def __init__(
+        self,
+        class_names: Sequence[str],
+        backbone: str = "mobilenet_v3_large_fpn",
+        fpn_channels: int = 128,
+        trainable_backbone_layers: int = 6,
+        min_size: int = 480,
+        max_size: int = 640,
+        anchor_sizes: Sequence[int] = (32, 64, 128, 256, 512),
+        aspect_ratios: Sequence[float] = (0.5, 1.0, 2.0),
+        rpn_pre_nms_top_n_train: int = 1000,
+        rpn_post_nms_top_n_train: int = 500,
+        rpn_pre_nms_top_n_test: int = 500,
+        rpn_post_nms_top_n_test: int = 200,
+        rpn_batch_size_per_image: int = 256,
+        box_batch_size_per_image: int = 256,
+        representation_size: int = 512,
+        mask_head_layers: Sequence[int] = (128, 128),
+        mask_roi_size: int = 14,
+        box_score_thresh: float = 0.05,
+        box_nms_thresh: float = 0.5,
+        box_detections_per_img: int = 50,
+        weights_path: str | None = None,
+        backbone_weights_path: str | None = None,
+        image_mean: Sequence[float] = IMAGENET_MEAN,
+        image_std: Sequence[float] = IMAGENET_STD,
+        export_size: Sequence[int] = (240, 320),
+    ):
+        super().__init__()
+        self.class_names = [str(c) for c in class_names]
+        if len(self.class_names) < 1:
+            raise ValueError("class_names must list at least one class (background is added)")
+        if backbone not in BACKBONES:
+            raise ValueError(f"backbone {backbone!r} is not one of {BACKBONES}")
+        self.backbone_name = backbone
+        if backbone == "mobilenet_v3_large_fpn":
+            body = _mobilenet_backbone(
+                int(fpn_channels), int(trainable_backbone_layers), backbone_weights_path
+            )
+            featmaps = ["0", "1"]
+        elif backbone == "mobileone_s0_fpn":
+            body = TimmFPNBackbone("mobileone_s0", (2, 3, 4), int(fpn_channels), backbone_weights_path)
+            featmaps = ["0", "1", "2"]
+        else:
+            # Trained BN (not torchvision's frozen BN, which assumes pretrained statistics).
+            body = resnet_fpn_backbone(
+                backbone_name="resnet50",
+                weights=None,
+                norm_layer=nn.BatchNorm2d,
+                trainable_layers=min(int(trainable_backbone_layers), 5),
+            )
+            if backbone_weights_path:
+                _load_partial(body.body, backbone_weights_path, ("backbone.body.", ""))
+            featmaps = ["0", "1", "2", "3"]
+        levels = len(featmaps) + 1  # + the max-pool level
+        anchors = AnchorGenerator(
+            (tuple(int(s) for s in anchor_sizes),) * levels,
+            (tuple(float(a) for a in aspect_ratios),) * levels,
+        )
+        c = body.out_channels
+        box_pool = MultiScaleRoIAlign(featmaps, output_size=7, sampling_ratio=2)
+        mask_pool = MultiScaleRoIAlign(featmaps, output_size=int(mask_roi_size), sampling_ratio=2)
+        n_labels = len(self.class_names) + 1
+        mask_layers = [int(w) for w in mask_head_layers]
+        self.detector = MaskRCNN(
+            body,
+            num_classes=None,
+            min_size=int(min_size),
+            max_size=int(max_size),
+            image_mean=list(image_mean),
+            image_std=list(image_std),
+            rpn_anchor_generator=anchors,
+            rpn_pre_nms_top_n_train=int(rpn_pre_nms_top_n_train),
+            rpn_post_nms_top_n_train=int(rpn_post_nms_top_n_train),
+            rpn_pre_nms_top_n_test=int(rpn_pre_nms_top_n_test),
+            rpn_post_nms_top_n_test=int(rpn_post_nms_top_n_test),
+            rpn_batch_size_per_image=int(rpn_batch_size_per_image),
+            box_roi_pool=box_pool,
+            box_head=TwoMLPHead(c * 7 * 7, int(representation_size)),
+            box_predictor=FastRCNNPredictor(int(representation_size), n_labels),
+            box_batch_size_per_image=int(box_batch_size_per_image),
+            box_score_thresh=float(box_score_thresh),
+            box_nms_thresh=float(box_nms_thresh),
+            box_detections_per_img=int(box_detections_per_img),
+            mask_roi_pool=mask_pool,
+            mask_head=MaskRCNNHeads(c, mask_layers, 1),
+            mask_predictor=MaskRCNNPredictor(mask_layers[-1], mask_layers[-1], n_labels),
+        )
+        self.export_size = tuple(int(s) for s in export_size)
+        self.preprocessing = {
+            "min_size": int(min_size),
+            "max_size": int(max_size),
+            "input": "RGB float [0,1], one image, any size (resized inside the graph)",
+            "label_offset": 1,
+            "backbone": backbone,
+        }
+        if weights_path:
+            _load_partial(self, weights_path, ("", "detector."))
+
+    @property
+    def n_classes(self) -> int:
+        return len(self.class_names)
+
+    def forward(self, images: list[torch.Tensor], targets: list[dict[str, torch.Tensor]] | None = None):
+        """Training (targets given): dict of losses. Eval: one dict (boxes, labels, scores, masks) per image."""
+        return self.detector(images, targets)
+
+    def example_inputs(self, batch_size: int = 1) -> tuple[torch.Tensor]:
+        return (torch.zeros(1, 3, *self.export_size),)
+
+    # --- export protocol (models.export_api.ExportableModel) ---
+    def export_module(self) -> nn.Module:
+        detector = copy.deepcopy(self.detector).eval()
+        if self.backbone_name == "mobileone_s0_fpn":
+            from timm.utils import reparameterize_model
+
+            detector.backbone.body = reparameterize_model(detector.backbone.body)
+        return MaskRCNNExport(detector).eval()
+
+    def export_spec(self) -> ExportSpec:
+        n = "detections"
+        return ExportSpec(
+            family=FAMILY,
+            inputs=[TensorSpec("image", [1, 3, "height", "width"], "float32", (0.0, 1.0), "RGB in [0, 1]")],
+            outputs=[
+                TensorSpec("boxes", [n, 4], "float32", None, "x1 y1 x2 y2 in input pixels"),
+                TensorSpec("labels", [n], "int64", None, "1-based class (0 = background)"),
+                TensorSpec("scores", [n], "float32", (0.0, 1.0), "class score"),
+                TensorSpec("masks", [n, 1, "height", "width"], "float32", (0.0, 1.0), "mask probability"),
+            ],
+            dynamic_batch=False,
+            dynamic_axes={"image": {2: "height", 3: "width"}},
+            class_names=list(self.class_names),
+            normalization={
+                "mean": list(self.detector.transform.image_mean),
+                "std": list(self.detector.transform.image_std),
+                "inside_graph": True,
+            },
+            preprocessing=dict(self.preprocessing),
+            dynamo=False,
+        )
+
+    def random_export_inputs(self, batch_size: int, generator: torch.Generator) -> tuple[torch.Tensor]:
+        """Batch is fixed at 1 for this family (``batch_size`` is ignored)."""
+        return (torch.rand(1, 3, *self.export_size, generator=generator),)
+
+    def parity_inputs(self, generator: torch.Generator) -> tuple[torch.Tensor]:
+        """Another image size than at trace time: proves H and W are dynamic."""
+        h, w = self.export_size
+        return (torch.rand(1, 3, h + 40, w - 24, generator=generator),)
+
+    def check_export_parity(
+        self, module: nn.Module, proto, spec: ExportSpec, inputs: tuple[torch.Tensor, ...]
+    ):
+        """Detection-level parity (not bit-for-bit: the in-graph resize shifts boxes slightly).
+
+        Every PyTorch detection with score >= 0.3 (or in the upper half) must have an onnxruntime detection of the same
+        label with box IoU >= 0.9 and mask IoU >= 0.8; reported in the ParityReport's fields.
+        """
+        import onnxruntime as ort
+
+        from export.onnx_export import ParityReport  # the exporter imports models, not vice versa
+
+        session = ort.InferenceSession(proto.SerializeToString(), providers=["CPUExecutionProvider"])
+        got = session.run(None, {"image": inputs[0].numpy()})
+        with torch.no_grad():
+            want = [t.numpy() for t in module(*inputs)]
+        stats = detection_parity(want, got)
+        return ParityReport(
+            batch_size=1,
+            max_abs={"box_iou_min": stats["box_iou_min"], "mask_iou_min": stats["mask_iou_min"]},
+            max_rel={"matched_fraction": stats["matched_fraction"], "n_torch": stats["n_torch"]},
+            passed=bool(stats["passed"]),
+        )
+
+
+def detection_parity(want, got, score_min: float = 0.3, box_iou: float = 0.9, mask_iou: float = 0.8) -> dict:
+    """Match (boxes, labels, scores, masks) of two runs; numpy, used by the export parity check."""
+    import numpy as np
+
+    wb, wl, ws, wm = want
+    gb, gl, gs, gm = got
+    # An untrained net scores everything near 1/classes: then the upper half of its detections.
+    keep = ws >= min(score_min, float(np.median(ws))) if len(ws) else ws > 0
+    wb, wl, wm = wb[keep], wl[keep], wm[keep]
+    if len(wb) == 0:
+        return {
+            "passed": True,
+            "box_iou_min": 1.0,
+            "mask_iou_min": 1.0,
+            "matched_fraction": 1.0,
+            "n_torch": 0,
+        }
+    if len(gb) == 0:
+        return {
+            "passed": False,
+            "box_iou_min": 0.0,
+            "mask_iou_min": 0.0,
+            "matched_fraction": 0.0,
+            "n_torch": len(wb),
+        }
+    lt = np.maximum(wb[:, None, :2], gb[None, :, :2])
+    rb = np.minimum(wb[:, None, 2:], gb[None, :, 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
+    area = lambda b: np.prod(np.clip(b[:, 2:] - b[:, :2], 0, None), axis=1)  # noqa: E731
+    iou = inter / np.maximum(area(wb)[:, None] + area(gb)[None] - inter, 1e-9)
+    iou = np.where(wl[:, None] == gl[None], iou, 0.0)
+    best = iou.argmax(axis=1)
+    best_iou = iou[np.arange(len(wb)), best]
+    a = wm[:, 0] > 0.5
+    b = gm[best, 0] > 0.5
+    inter_m = (a & b).sum(axis=(1, 2))
+    union_m = np.maximum((a | b).sum(axis=(1, 2)), 1)
+    m_iou = inter_m / union_m
+    ok = (best_iou >= box_iou) & (m_iou >= mask_iou)
+    return {
+        "passed": bool(ok.all()),
+        "box_iou_min": float(best_iou.min()),
+        "mask_iou_min": float(m_iou.min()),
+        "matched_fraction": float(ok.mean()),
+        "n_torch": int(len(wb)),
+    }

@@ -1,0 +1,122 @@
+"""Mask R-CNN-lite: builds offline on every backbone, trains a step, exports with dynamic size + empty outputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+import torch
+
+from export.onnx_export import export_onnx
+from models import create_model
+from models.maskrcnn_lite import MaskRCNNLite, detection_parity
+from uavloc.model import read_metadata
+
+# Small enough for a CPU step in about a second.
+TINY = dict(
+    class_names=["box", "table", "person"],
+    fpn_channels=32,
+    min_size=96,
+    max_size=128,
+    rpn_pre_nms_top_n_train=64,
+    rpn_post_nms_top_n_train=32,
+    rpn_pre_nms_top_n_test=32,
+    rpn_post_nms_top_n_test=16,
+    rpn_batch_size_per_image=32,
+    box_batch_size_per_image=32,
+    representation_size=64,
+    mask_head_layers=(16,),
+    box_detections_per_img=8,
+    export_size=(72, 96),
+)
+
+
+def _target(h: int, w: int) -> dict[str, torch.Tensor]:
+    masks = torch.zeros(2, h, w, dtype=torch.uint8)
+    masks[0, 10:40, 5:30] = 1
+    masks[1, 20:60, 40:90] = 1
+    return {
+        "boxes": torch.tensor([[5.0, 10.0, 30.0, 40.0], [40.0, 20.0, 90.0, 60.0]]),
+        "labels": torch.tensor([1, 3]),
+        "masks": masks,
+    }
+
+
+@pytest.mark.parametrize("backbone", ["mobilenet_v3_large_fpn", "mobileone_s0_fpn"])
+def test_train_step_and_eval_outputs(backbone):
+    torch.manual_seed(0)
+    net = create_model("maskrcnn_lite", backbone=backbone, **TINY)
+    assert isinstance(net, MaskRCNNLite) and net.n_classes == 3
+    net.train()
+    losses = net([torch.rand(3, 72, 96)], [_target(72, 96)])
+    assert {"loss_classifier", "loss_box_reg", "loss_mask", "loss_objectness", "loss_rpn_box_reg"} <= set(
+        losses
+    )
+    total = sum(losses.values())
+    assert torch.isfinite(total)
+    total.backward()
+    grads = [p.grad for p in net.parameters() if p.requires_grad]
+    assert any(g is not None and g.abs().sum() > 0 for g in grads)
+    net.eval()
+    with torch.no_grad():
+        out = net([torch.rand(3, 70, 90)])[0]
+    assert out["masks"].shape[1:] == (1, 70, 90) and len(out["boxes"]) <= 8
+
+
+def test_weights_files_are_local_and_partial(tmp_path):
+    net = MaskRCNNLite(**TINY)
+    path = tmp_path / "w.pth"
+    torch.save(net.state_dict(), path)
+    other = MaskRCNNLite(**{**TINY, "class_names": ["a", "b"]}, weights_path=str(path))
+    # the predictor shapes differ (3 vs 2 classes) and are skipped; the backbone is loaded
+    a = net.detector.backbone.body["0"][0].weight
+    b = other.detector.backbone.body["0"][0].weight
+    assert torch.equal(a, b)
+    with pytest.raises(FileNotFoundError, match="weights file not found"):
+        MaskRCNNLite(**TINY, weights_path=str(tmp_path / "missing.pth"))
+    with pytest.raises(ValueError, match="backbone"):
+        MaskRCNNLite(**{**TINY, "backbone": "vgg"})
+
+
+@pytest.mark.parametrize("backbone", ["mobilenet_v3_large_fpn", "mobileone_s0_fpn"])
+def test_export_dynamic_size_and_empty_outputs(tmp_path, backbone):
+    torch.manual_seed(0)
+    net = MaskRCNNLite(backbone=backbone, box_score_thresh=0.0, **TINY)
+    # untrained regressors may push every box off the image; zeroed, boxes are anchors (non-empty)
+    for layer in (net.detector.rpn.head.bbox_pred, net.detector.roi_heads.box_predictor.bbox_pred):
+        torch.nn.init.zeros_(layer.weight)
+        torch.nn.init.zeros_(layer.bias)
+    path, meta = export_onnx(net, tmp_path / "m.onnx")
+    assert meta.family == "maskrcnn" and meta.class_names == ["box", "table", "person"]
+    assert meta.parity["passed"] and meta.parity["max_rel"]["n_torch"] > 0, meta.parity
+    assert read_metadata(path).preprocessing["label_offset"] == 1
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    for h, w in [(64, 80), (100, 60)]:
+        image = torch.rand(1, 3, h, w)
+        boxes, labels, scores, masks = session.run(None, {"image": image.numpy()})
+        assert masks.shape[1:] == (1, h, w) and boxes.shape == (len(scores), 4)
+        with torch.no_grad():
+            want = [t.numpy() for t in net.export_module()(image)]
+        assert detection_parity(want, [boxes, labels, scores, masks])["passed"]
+
+
+def test_export_empty_outputs(tmp_path):
+    # a score threshold no detection reaches: the graph returns zero-length outputs, not an error
+    empty = MaskRCNNLite(box_score_thresh=0.999, **TINY)
+    path, meta = export_onnx(empty, tmp_path / "empty.onnx")
+    boxes, labels, scores, masks = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(
+        None, {"image": np.random.default_rng(0).random((1, 3, 60, 70), dtype=np.float32)}
+    )
+    assert boxes.shape == (0, 4) and labels.shape == (0,) and masks.shape == (0, 1, 60, 70)
+
+
+def test_detection_parity_detects_a_moved_box():
+    boxes = np.array([[0.0, 0.0, 10.0, 10.0]])
+    masks = np.zeros((1, 1, 12, 12), np.float32)
+    masks[0, 0, :10, :10] = 1
+    want = [boxes, np.array([1]), np.array([0.9]), masks]
+    assert detection_parity(want, want)["passed"]
+    moved = [boxes + 3, np.array([1]), np.array([0.9]), np.roll(masks, 3, axis=(2, 3))]
+    assert not detection_parity(want, moved)["passed"]
+    wrong_label = [boxes, np.array([2]), np.array([0.9]), masks]
+    assert not detection_parity(want, wrong_label)["passed"]
