@@ -279,6 +279,33 @@ class ErrorStateEKF:
         y = np.asarray(p_meas, dtype=np.float64) - (s.p + s.R @ lever)
         return self.update(y, H, _cov(cov, 3), kind)
 
+    def update_points(
+        self, points_w: np.ndarray, lever_b: np.ndarray, sigma_m: float | np.ndarray, kind: str = "landmarks"
+    ) -> UpdateResult:
+        """Known world points seen at body-frame offsets: ``z_i = p + R l_i`` stacked (3M residual).
+
+        The centroid measurement of the thesis: a matched map segment's world centroid ``points_w[i]``
+        and the same segment's centroid measured from the depth, in the body frame, ``lever_b[i]``.
+        Unlike ``p = c_w - R l`` it keeps the attitude coupling in ``H``.
+        """
+        s = self._require()
+        c = np.asarray(points_w, dtype=np.float64).reshape(-1, 3)
+        lever = np.asarray(lever_b, dtype=np.float64).reshape(-1, 3)
+        if len(c) != len(lever) or len(c) == 0:
+            raise InputError(
+                f"points_w {c.shape} and lever_b {lever.shape} must be the same non-empty [M, 3]"
+            )
+        m = len(c)
+        H = np.zeros((m, 3, N_ERR))
+        H[:, :, P_IDX] = np.eye(3)
+        H[:, :, TH_IDX] = -s.R @ skew(lever)
+        y = c - (s.p + lever @ s.R.T)
+        sig = np.broadcast_to(np.asarray(sigma_m, dtype=np.float64), (m,)) if np.ndim(sigma_m) <= 1 else None
+        if sig is None:
+            raise InputError("sigma_m must be one sigma or one per point (metres)")
+        R_meas = np.diag(np.repeat(sig**2, 3))
+        return self.update(y.ravel(), H.reshape(3 * m, N_ERR), R_meas, kind)
+
     def update_pose(
         self, p_meas: np.ndarray, R_meas_wb: np.ndarray, cov: np.ndarray, kind: str = "pose"
     ) -> UpdateResult:

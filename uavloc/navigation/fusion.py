@@ -20,7 +20,7 @@ from uavloc.errors import InputError
 
 from .eskf import EkfState, ErrorStateEKF, UpdateResult
 
-__all__ = ["PoseMeasurement", "PositionMeasurement", "DelayedFusion"]
+__all__ = ["PoseMeasurement", "PositionMeasurement", "LandmarkMeasurement", "DelayedFusion"]
 
 
 @dataclass
@@ -50,6 +50,21 @@ class PositionMeasurement:
 
     def apply(self, ekf: ErrorStateEKF) -> UpdateResult:
         self.result = ekf.update_position(self.p, self.cov, self.lever_b, kind="position")
+        return self.result
+
+
+@dataclass
+class LandmarkMeasurement:
+    """Matched map points ``points_w`` [M,3] seen at body offsets ``lever_b`` [M,3] at time ``t``."""
+
+    t: float
+    points_w: np.ndarray
+    lever_b: np.ndarray
+    sigma_m: float | np.ndarray
+    result: UpdateResult | None = field(default=None, repr=False)
+
+    def apply(self, ekf: ErrorStateEKF) -> UpdateResult:
+        self.result = ekf.update_points(self.points_w, self.lever_b, self.sigma_m, kind="landmarks")
         return self.result
 
 
@@ -114,6 +129,29 @@ class DelayedFusion:
             return m.apply(self.ekf)
         self._replay(k)
         return m.result
+
+    def state_at(self, t: float) -> EkfState:
+        """The filter's prediction at ``t`` (inside the buffer, up to now), without changing the filter.
+
+        Measurements captured in the same IMU interval before ``t`` are not applied to this copy (at
+        200 Hz that interval is 5 ms).
+        """
+        if not self._entries or t < self._times[0]:
+            raise InputError(
+                f"t={t:.3f} s is outside the fusion buffer; raise buffer_s above the frame latency"
+            )
+        if t >= self.ekf.t:
+            k, base = len(self._entries) - 1, self.ekf.snapshot()
+        else:
+            k = bisect.bisect_right(self._times, t) - 1
+            base = self._entries[k].state
+        entry = self._entries[k]
+        now = self.ekf.snapshot()
+        self.ekf.restore(base)
+        self.ekf.predict(entry.gyro, entry.accel, t - self.ekf.t)
+        out = self.ekf.snapshot()
+        self.ekf.restore(now)
+        return out
 
     def _replay(self, k: int) -> None:
         self.replays += 1

@@ -1,0 +1,103 @@
+"""Every number of the navigation pipeline, in one dataclass tree; loaded from JSON or YAML."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from uavloc.errors import ConfigError
+
+from .eskf import EkfNoise
+from .matching import MatchConfig
+from .pnp import PnPConfig
+
+__all__ = ["InitConfig", "NavigationConfig", "load_navigation_config"]
+
+
+@dataclass(frozen=True)
+class InitConfig:
+    """Initial 1-sigma uncertainties of the EKF (m, m/s, deg, m/s^2, deg/s)."""
+
+    sigma_p_m: float = 0.05
+    sigma_v_m_s: float = 0.05
+    sigma_theta_deg: float = 1.0
+    sigma_ba_m_s2: float = 0.2
+    sigma_bg_deg_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class NavigationConfig:
+    """The segment-EKF pipeline. ``landmark_sigma_m``: noise of one matched centroid (position-only
+    update); ``pose_sigma_floor_*``: lower bounds on the PnP pose noise (segment centres are coarse);
+    ``frame_latency_s``: capture-to-result delay of the visual front end (applied with replay)."""
+
+    noise: EkfNoise = field(default_factory=lambda: EkfNoise(inflation=5.0))
+    init: InitConfig = field(default_factory=InitConfig)
+    gate_probability: float = 0.999
+    buffer_s: float = 1.0
+    frame_latency_s: float = 0.0
+    gravity_m_s2: float = 9.81
+    match: MatchConfig = field(default_factory=MatchConfig)
+    pnp: PnPConfig = field(default_factory=PnPConfig)
+    landmark_sigma_m: float = 0.15
+    pose_sigma_floor_m: float = 0.05
+    pose_sigma_floor_deg: float = 1.0
+    use_pnp: bool = True
+    max_centroid_sigma: float = 3.0  # match gate grows to this many sigma of the predicted position
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def _build(cls, data: dict[str, Any], where: str):
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        if key not in fields:
+            raise ConfigError(
+                f"unknown navigation config key '{where}{key}'; valid: {', '.join(sorted(fields))}"
+            )
+        sub = {"noise": EkfNoise, "init": InitConfig, "match": MatchConfig, "pnp": PnPConfig}.get(key)
+        kwargs[key] = _build(sub, value, f"{where}{key}.") if sub and cls is NavigationConfig else value
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ConfigError(f"navigation config {where or 'root'}: {exc}") from None
+
+
+def load_navigation_config(
+    path: str | os.PathLike | None = None, overrides: dict[str, Any] | None = None
+) -> NavigationConfig:
+    """Defaults, updated by a JSON/YAML file and then by ``{"a.b": value}`` overrides."""
+    data: dict[str, Any] = {}
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError(f"{path}: no such navigation config file")
+        text = path.read_text()
+        if path.suffix in (".yaml", ".yml"):
+            try:
+                import yaml
+            except ImportError:
+                raise ConfigError(
+                    f"{path}: reading YAML needs PyYAML (pip install pyyaml), or pass JSON"
+                ) from None
+            data = yaml.safe_load(text) or {}
+        else:
+            try:
+                data = json.loads(text)
+            except json.JSONDecodeError as exc:
+                raise ConfigError(f"{path}: not valid JSON ({exc})") from None
+    for key, value in (overrides or {}).items():
+        node = data
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return _build(NavigationConfig, data, "")

@@ -1,0 +1,192 @@
+"""The navigation loop (papers/002 Fig. 3.1): IMU prediction at 200 Hz, and per frame (30 Hz)
+local map at the predicted pose -> matching -> PnP (>= 4 matches) or centroid update -> EKF.
+
+:class:`Navigator` is the online object (feed IMU samples and frames in arrival order);
+:func:`run_navigation` drives it over recorded data and returns the trajectory and one diagnostics
+row per frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uavloc.errors import InputError
+from uavloc.geometry import PinholeCamera, invert, matrix_to_quat
+from uavloc.imu.euroc import ImuData
+
+from .config import NavigationConfig
+from .eskf import ErrorStateEKF
+from .fusion import DelayedFusion, LandmarkMeasurement, PoseMeasurement
+from .maps import FrameSegments, SegmentMap, local_map
+from .matching import MatchConfig, SegmentMatcher
+from .pnp import body_pose_covariance, solve_segment_pnp
+
+__all__ = ["Navigator", "NavigationResult", "run_navigation"]
+
+DIAG_FIELDS = (
+    "t", "n_segments", "n_candidates", "n_matches", "n_correct", "kind", "pnp_inliers", "pnp_rms_px",
+    "accepted", "mahalanobis2", "gate", "p_pred_x", "p_pred_y", "p_pred_z", "p_meas_x", "p_meas_y", "p_meas_z",
+)  # fmt: skip
+
+
+class Navigator:
+    """Online segment-based navigation against one global map."""
+
+    def __init__(
+        self,
+        global_map: SegmentMap,
+        camera: PinholeCamera,
+        T_bc: np.ndarray,
+        config: NavigationConfig = NavigationConfig(),
+        describe: Callable[[list[np.ndarray]], np.ndarray] | None = None,
+    ):
+        self.map = global_map
+        self.camera = camera
+        self.T_bc = np.asarray(T_bc, dtype=np.float64)
+        self.config = config
+        self.describe = describe
+        self.ekf = ErrorStateEKF(
+            config.noise, np.array([0.0, 0.0, -config.gravity_m_s2]), config.gate_probability
+        )
+        self.fusion = DelayedFusion(self.ekf, config.buffer_s)
+        self.matcher = SegmentMatcher(global_map, config.match)
+
+    def initialize(self, t: float, p: np.ndarray, v: np.ndarray, q: np.ndarray) -> None:
+        c = self.config.init
+        self.ekf.initialize(
+            t, p, v, q, c.sigma_p_m, c.sigma_v_m_s, np.radians(c.sigma_theta_deg), c.sigma_ba_m_s2,
+            np.radians(c.sigma_bg_deg_s),
+        )  # fmt: skip
+
+    def add_imu(self, t: float, gyro: np.ndarray, accel: np.ndarray) -> None:
+        self.fusion.add_imu(t, gyro, accel)
+
+    def add_frame(self, frame: FrameSegments) -> dict:
+        """Localise one frame (captured at ``frame.t``) and update the EKF; returns its diagnostics."""
+        cfg = self.config
+        pred = self.fusion.state_at(frame.t)
+        T_wc_pred = pred.T_wb @ self.T_bc
+        row = dict.fromkeys(DIAG_FIELDS, float("nan"))
+        row.update(t=frame.t, n_segments=len(frame), n_candidates=0, n_matches=0, n_correct=0, kind="none",
+                   pnp_inliers=0, accepted=False)  # fmt: skip
+        row.update(p_pred_x=pred.p[0], p_pred_y=pred.p[1], p_pred_z=pred.p[2])
+        if len(frame) == 0:
+            return row
+        if frame.descriptors is None:
+            if self.describe is None:
+                raise InputError("frame segments carry no descriptors and no descriptor model was given")
+            frame.descriptors = np.asarray(self.describe(frame.segments()), dtype=np.float32)
+        local = local_map(frame, T_wc_pred)
+        sigma_pos = float(np.sqrt(np.trace(pred.P[0:3, 0:3])))
+        gate_m = max(cfg.match.max_centroid_m, cfg.max_centroid_sigma * sigma_pos)
+        if gate_m != self.matcher.config.max_centroid_m:
+            self.matcher.config = MatchConfig(**{**cfg.match.__dict__, "max_centroid_m": gate_m})
+        m = self.matcher.match(local)
+        row.update(n_candidates=m.n_candidates, n_matches=len(m))
+        known = frame.instance_ids[m.local] >= 0
+        if known.any():
+            row["n_correct"] = int(np.sum(frame.instance_ids[m.local] == self.map.ids[m.map]))
+        if len(m) == 0:
+            return row
+        measurement = None
+        if cfg.use_pnp and len(m) >= cfg.pnp.min_matches:
+            sol = solve_segment_pnp(self.map.centroids[m.map], frame.centres_px[m.local], self.camera.K, cfg.pnp,
+                                    np.asarray(self.camera.dist))  # fmt: skip
+            row.update(pnp_inliers=int(sol.inliers.sum()), pnp_rms_px=sol.rms_px)
+            if sol.T_cw is not None:
+                p, R, cov = body_pose_covariance(sol.cov_delta, sol.T_cw, self.T_bc)
+                floor = np.r_[
+                    np.full(3, cfg.pose_sigma_floor_m**2),
+                    np.full(3, np.radians(cfg.pose_sigma_floor_deg) ** 2),
+                ]
+                cov = cov + np.diag(floor)
+                measurement = PoseMeasurement(frame.t, p, R, cov)
+                row.update(kind="pose", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
+        if measurement is None:  # fewer than 4 matches, or PnP failed: centroid (position) update
+            lever_b = local.centroids_c[m.local] @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
+            measurement = LandmarkMeasurement(
+                frame.t, self.map.centroids[m.map], lever_b, cfg.landmark_sigma_m
+            )
+            p = np.mean(self.map.centroids[m.map] - lever_b @ pred.R.T, axis=0)
+            row.update(kind="landmarks", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
+        result = self.fusion.add_measurement(measurement)
+        if result is not None:
+            row.update(accepted=bool(result.accepted), mahalanobis2=result.mahalanobis2, gate=result.gate)
+        row["_measurement"] = measurement
+        return row
+
+
+@dataclass
+class NavigationResult:
+    """Online estimate at every IMU sample and one diagnostics row per frame."""
+
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    q: np.ndarray
+    ba: np.ndarray
+    bg: np.ndarray
+    sigma_p: np.ndarray
+    diagnostics: list[dict] = field(default_factory=list)
+    stats: dict = field(default_factory=dict)
+
+    def finalise_diagnostics(self) -> None:
+        """Replace each row's result by the measurement's final one (a later replay may re-decide it)."""
+        for row in self.diagnostics:
+            m = row.pop("_measurement", None)
+            if m is not None and m.result is not None:
+                row.update(
+                    accepted=bool(m.result.accepted), mahalanobis2=m.result.mahalanobis2, gate=m.result.gate
+                )
+
+
+def run_navigation(
+    navigator: Navigator, imu: ImuData, t_imu: np.ndarray, frames: list[FrameSegments]
+) -> NavigationResult:
+    """Drive ``navigator`` (initialised) over body-frame ``imu`` and ``frames`` in arrival order
+    (frame arrival = capture + ``config.frame_latency_s``)."""
+    if navigator.ekf.state is None:
+        raise InputError("initialise the navigator (initial pose) before running it")
+    latency = navigator.config.frame_latency_s
+    order = sorted(range(len(frames)), key=lambda i: frames[i].t)
+    arrivals = [frames[i].t + latency for i in order]
+    n = len(t_imu)
+    p, v, q, ba, bg, sp = (np.empty((n, k)) for k in (3, 3, 4, 3, 3, 3))
+    rows: list[dict] = []
+    j = 0
+    import time
+
+    start = time.perf_counter()
+    frame_time = 0.0
+    for i in range(n):
+        while j < len(order) and arrivals[j] <= t_imu[i]:
+            if frames[order[j]].t >= navigator.fusion._times[0]:
+                f0 = time.perf_counter()
+                rows.append(navigator.add_frame(frames[order[j]]))
+                frame_time += time.perf_counter() - f0
+            j += 1
+        navigator.add_imu(float(t_imu[i]), imu.gyro[i], imu.accel[i])
+        s = navigator.ekf.state
+        p[i], v[i], q[i], ba[i], bg[i] = s.p, s.v, matrix_to_quat(s.R), s.ba, s.bg
+        sp[i] = np.sqrt(np.diag(s.P)[0:3])
+    total = time.perf_counter() - start
+    res = NavigationResult(t_imu, p, v, q, ba, bg, sp, rows)
+    res.finalise_diagnostics()
+    res.stats = {
+        "wall_s": total, "frame_s": frame_time, "imu_samples": n, "frames": len(rows),
+        "realtime_factor": float((t_imu[-1] - t_imu[0]) / total) if n > 1 and total > 0 else float("nan"),
+        "spd_repairs": navigator.ekf.spd_repairs, "replays": navigator.fusion.replays,
+        "dropped_late": navigator.fusion.dropped_late,
+    }  # fmt: skip
+    return res
+
+
+def camera_centre(T_wb: np.ndarray, T_bc: np.ndarray) -> np.ndarray:
+    return (T_wb @ T_bc)[:3, 3]
+
+
+def T_cw_of(T_wb: np.ndarray, T_bc: np.ndarray) -> np.ndarray:
+    return invert(T_wb @ T_bc)
