@@ -72,35 +72,70 @@ class Bottleneck(nn.Module):
         return F.relu(self.body(x) + self.shortcut(x))
 
 
+class MultiHeadSelfAttention(nn.Module):
+    """``Concat(head_1..h) W_O`` with ``head_i = softmax(Q K^T / sqrt(d)) V`` (paper Eqs. 10-11), fused qkv."""
+
+    def __init__(self, dim: int, heads: int, dropout: float = 0.0):
+        super().__init__()
+        self.heads = int(heads)
+        self.qkv = nn.Linear(dim, 3 * dim)
+        self.proj = nn.Linear(dim, dim)
+        self.dropout = float(dropout)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        b, k, c = z.shape
+        q, key, v = self.qkv(z).reshape(b, k, 3, self.heads, c // self.heads).permute(2, 0, 3, 1, 4)
+        out = F.scaled_dot_product_attention(q, key, v, dropout_p=self.dropout if self.training else 0.0)
+        return self.proj(out.transpose(1, 2).reshape(b, k, c))
+
+
 class TransformerBlock(nn.Module):
     """Pre-LN ViT block: ``z = MHSA(LN z) + z; z = MLP(LN z) + z`` (paper Eq. 12)."""
 
     def __init__(self, dim: int, heads: int, mlp_ratio: float = 4.0, dropout: float = 0.0):
         super().__init__()
         self.norm1 = nn.LayerNorm(dim)
-        self.attn = nn.MultiheadAttention(dim, heads, dropout=dropout, batch_first=True)
+        self.attn = MultiHeadSelfAttention(dim, heads, dropout)
         self.norm2 = nn.LayerNorm(dim)
         hidden = int(dim * mlp_ratio)
         self.mlp = nn.Sequential(
-            nn.Linear(dim, hidden), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden, dim), nn.Dropout(dropout)
+            nn.Linear(dim, hidden),
+            nn.GELU(),
+            nn.Dropout(dropout),
+            nn.Linear(hidden, dim),
+            nn.Dropout(dropout),
         )
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
-        h = self.norm1(z)
-        z = z + self.attn(h, h, h, need_weights=False)[0]
+        z = z + self.attn(self.norm1(z))
         return z + self.mlp(self.norm2(z))
 
 
 class FIB(nn.Module):
-    """Feature Interactive Block between a CNN map ``[B,C,H,W]`` and tokens ``[B,K,E]`` on an ``(h, w)`` grid."""
+    """Feature Interactive Block between a CNN map ``[B,C,H,W]`` and tokens ``[B,K,E]`` on an ``(h, w)`` grid.
 
-    def __init__(self, channels: int, dim: int):
+    ``ratio`` = CNN resolution / token resolution (4, 2, 1 or 1/2 for the four stages), fixed at
+    construction so that the graph has static pooling/upsampling factors (ONNX-friendly).
+    """
+
+    def __init__(self, channels: int, dim: int, ratio: float = 1.0):
         super().__init__()
+        self.ratio = float(ratio)
         self.cnn_norm = nn.LayerNorm(channels)
         self.to_tokens = nn.Linear(dim + channels, dim)  # concatenation -> embedding
-        self.to_cnn = nn.Sequential(nn.Conv2d(dim, channels, 1, bias=False), nn.BatchNorm2d(channels), nn.ReLU())
+        self.to_cnn = nn.Sequential(
+            nn.Conv2d(dim, channels, 1, bias=False), nn.BatchNorm2d(channels), nn.ReLU()
+        )
         nn.init.zeros_(self.to_tokens.weight)
         nn.init.zeros_(self.to_tokens.bias)
+
+    def _resize(self, x: torch.Tensor, factor: float) -> torch.Tensor:
+        if factor == 1.0:
+            return x
+        if factor > 1.0:
+            return F.interpolate(x, scale_factor=factor, mode="bilinear", align_corners=False)
+        k = int(round(1.0 / factor))
+        return F.avg_pool2d(x, k, k)
 
     def forward(
         self, x: torch.Tensor, z: torch.Tensor, grid: tuple[int, int]
@@ -108,14 +143,9 @@ class FIB(nn.Module):
         h, w = grid
         # transformer -> CNN: token map, 1x1 conv to the channels, upsampled, added.
         tmap = z.transpose(1, 2).reshape(z.shape[0], z.shape[2], h, w)
-        up = F.interpolate(self.to_cnn(tmap), size=x.shape[-2:], mode="bilinear", align_corners=False)
-        x_new = x + up
-        # CNN -> transformer: pooled to the token grid (or upsampled when coarser), concatenated.
-        if x.shape[-2] >= h:
-            pooled = F.adaptive_avg_pool2d(x, (h, w))
-        else:
-            pooled = F.interpolate(x, size=(h, w), mode="bilinear", align_corners=False)
-        local = self.cnn_norm(pooled.flatten(2).transpose(1, 2))
+        x_new = x + self._resize(self.to_cnn(tmap), self.ratio)
+        # CNN -> transformer: pooled to the token grid (upsampled when coarser), concatenated.
+        local = self.cnn_norm(self._resize(x, 1.0 / self.ratio).flatten(2).transpose(1, 2))
         z_new = z + self.to_tokens(torch.cat([z, local], dim=-1))
         return x_new, z_new
 
@@ -141,7 +171,9 @@ class ACFB(nn.Module):
 
 
 def mlp_head(c_in: int, hidden: int, c_out: int, dropout: float) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(c_in, hidden), nn.ReLU(inplace=True), nn.Dropout(dropout), nn.Linear(hidden, c_out))
+    return nn.Sequential(
+        nn.Linear(c_in, hidden), nn.ReLU(inplace=True), nn.Dropout(dropout), nn.Linear(hidden, c_out)
+    )
 
 
 class PoseRegressorMixin:
@@ -154,7 +186,9 @@ class PoseRegressorMixin:
         mean = torch.tensor(list(position_mean) if position_mean is not None else [0.0, 0.0, 0.0])
         std = torch.tensor(list(position_std) if position_std is not None else [1.0, 1.0, 1.0])
         if mean.shape != (3,) or std.shape != (3,) or bool((std <= 0).any()):
-            raise ValueError(f"position_mean/position_std must be 3 numbers (std > 0), got {mean.tolist()} / {std.tolist()}")
+            raise ValueError(
+                f"position_mean/position_std must be 3 numbers (std > 0), got {mean.tolist()} / {std.tolist()}"
+            )
         self.register_buffer("position_mean", mean.float())
         self.register_buffer("position_std", std.float())
 
@@ -179,10 +213,16 @@ class PoseRegressorMixin:
         h, w = self.image_size
         return ExportSpec(
             family=FAMILY,
-            inputs=[TensorSpec("image", ["batch", 3, h, w], "float32", (-10.0, 10.0), "RGB, (x/255 - mean) / std")],
+            inputs=[
+                TensorSpec("image", ["batch", 3, h, w], "float32", (-10.0, 10.0), "RGB, (x/255 - mean) / std")
+            ],
             outputs=[
-                TensorSpec("position", ["batch", 3], "float32", None, "camera centre in the runway ENU frame, m"),
-                TensorSpec("quaternion", ["batch", 4], "float32", (-1.0, 1.0), "R_wc (camera -> runway ENU), w x y z"),
+                TensorSpec(
+                    "position", ["batch", 3], "float32", None, "camera centre in the runway ENU frame, m"
+                ),
+                TensorSpec(
+                    "quaternion", ["batch", 4], "float32", (-1.0, 1.0), "R_wc (camera -> runway ENU), w x y z"
+                ),
             ],
             atol=2e-3,
             rtol=1e-3,
@@ -247,7 +287,11 @@ class LandNet(PoseRegressorMixin, nn.Module):
         if len(stage_blocks) != 4 or len(vit_depths) != 4:
             raise ValueError("stage_blocks and vit_depths list 4 stages (Table 1)")
         # Table 1 widths 64/128/256/256 follow the first stage's width (Table 5 scales it).
-        widths = list(stage_widths) if stage_widths is not None else [cnn_width, 2 * cnn_width, 4 * cnn_width, 4 * cnn_width]
+        widths = (
+            list(stage_widths)
+            if stage_widths is not None
+            else [cnn_width, 2 * cnn_width, 4 * cnn_width, 4 * cnn_width]
+        )
         self.architecture = {
             "name": "landnet", "image_size": list(self.image_size), "stem_channels": stem_channels,
             "stage_widths": widths, "stage_blocks": list(stage_blocks), "embed_dim": embed_dim,
@@ -255,13 +299,18 @@ class LandNet(PoseRegressorMixin, nn.Module):
         }  # fmt: skip
         self.runway = dict(runway or {})
         self.fib_enabled = bool(fib)
-        self.stem = nn.Sequential(_conv_bn(3, stem_channels, 7, 2), _conv_bn(stem_channels, stem_channels, 3, 2))
+        self.stem = nn.Sequential(
+            _conv_bn(3, stem_channels, 7, 2), _conv_bn(stem_channels, stem_channels, 3, 2)
+        )
         self.stages = nn.ModuleList()
         c_in = stem_channels
         outs = []
         for i, (width, blocks) in enumerate(zip(widths, stage_blocks)):
             c_out = width * expansion
-            layers = [Bottleneck(c_in if j == 0 else c_out, width, c_out, 2 if (i > 0 and j == 0) else 1) for j in range(blocks)]
+            layers = [
+                Bottleneck(c_in if j == 0 else c_out, width, c_out, 2 if (i > 0 and j == 0) else 1)
+                for j in range(blocks)
+            ]
             self.stages.append(nn.Sequential(*layers))
             outs.append(c_out)
             c_in = c_out
@@ -270,10 +319,14 @@ class LandNet(PoseRegressorMixin, nn.Module):
         self.pos_embed = nn.Parameter(torch.zeros(1, self.grid[0] * self.grid[1], embed_dim))
         nn.init.trunc_normal_(self.pos_embed, std=0.02)
         self.vit_stages = nn.ModuleList(
-            nn.Sequential(*[TransformerBlock(embed_dim, num_heads, mlp_ratio, attn_dropout) for _ in range(d)])
+            nn.Sequential(
+                *[TransformerBlock(embed_dim, num_heads, mlp_ratio, attn_dropout) for _ in range(d)]
+            )
             for d in vit_depths
         )
-        self.fibs = nn.ModuleList(FIB(c, embed_dim) for c in outs) if fib else None
+        token_stride = 4 * patch_size
+        ratios = [token_stride / (4 * 2**i) for i in range(4)]  # stage strides 4, 8, 16, 32
+        self.fibs = nn.ModuleList(FIB(c, embed_dim, r) for c, r in zip(outs, ratios)) if fib else None
         self.vit_norm = nn.LayerNorm(embed_dim)
         self.fusion = ACFB(outs[-1], embed_dim, attention=acfb)
         self.position_head = mlp_head(self.fusion.out_dim, head_hidden, 3, dropout)

@@ -57,9 +57,16 @@ class LandingAugment:
             out = img if (w, h) == (out_w, out_h) else cv2.resize(img, (out_w, out_h), interpolation=interp)
             return out.astype(np.float32) / 255.0
         M = self.affine(w, h, out_w, out_h, rng)
-        out = cv2.warpAffine(
-            img, M, (out_w, out_h), flags=cv2.INTER_AREA | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT
-        ).astype(np.float32) / 255.0
+        out = (
+            cv2.warpAffine(
+                img,
+                M,
+                (out_w, out_h),
+                flags=cv2.INTER_AREA | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_REFLECT,
+            ).astype(np.float32)
+            / 255.0
+        )
         return self.photometric(out, rng)
 
     def photometric(self, x: np.ndarray, rng: np.random.Generator) -> np.ndarray:

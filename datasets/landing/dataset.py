@@ -76,14 +76,23 @@ class LandingFrames(Dataset):
     ):
         self.seqs = [LandingSequence.open(p) for p in sequences]
         if not self.seqs:
-            raise ConfigError("LandingFrames: no sequences; generate some with `python -m datasets.synth approach`")
+            raise ConfigError(
+                "LandingFrames: no sequences; generate some with `python -m datasets.synth approach`"
+            )
         self.runway = runway_of(self.seqs[0], runway)
         for s in self.seqs[1:]:
             other = runway_of(s, runway)
-            if abs(other.threshold_lat_deg - self.runway.threshold_lat_deg) > 1e-7 or abs(other.threshold_lon_deg - self.runway.threshold_lon_deg) > 1e-7:
-                raise DataError(f"{s.folder}: another runway than {self.seqs[0].folder}; one LandNet model serves one runway")
+            if (
+                abs(other.threshold_lat_deg - self.runway.threshold_lat_deg) > 1e-7
+                or abs(other.threshold_lon_deg - self.runway.threshold_lon_deg) > 1e-7
+            ):
+                raise DataError(
+                    f"{s.folder}: another runway than {self.seqs[0].folder}; one LandNet model serves one runway"
+                )
         self.labels = [sequence_labels(s, self.runway) for s in self.seqs]
-        self.index = np.concatenate([np.stack([np.full(len(s), k), np.arange(len(s))], 1) for k, s in enumerate(self.seqs)])
+        self.index = np.concatenate(
+            [np.stack([np.full(len(s), k), np.arange(len(s))], 1) for k, s in enumerate(self.seqs)]
+        )
         self.image_size = (int(image_size[0]), int(image_size[1]))  # (height, width)
         self.augment = augment
         self.seed = int(seed)
@@ -139,7 +148,13 @@ class LandingDataModule(GroupSplitDataModule):
         if len(self.image_size) != 2 or min(self.image_size) < 32:
             raise ConfigError(f"data.image_size={list(image_size)}: give [height, width], each >= 32")
         aug = dict(augment or {})
-        self.augment = None if aug.pop("enabled", True) is False else LandingAugment(**{k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in aug.items()})
+        self.augment = (
+            None
+            if aug.pop("enabled", True) is False
+            else LandingAugment(
+                **{k: tuple(v) if isinstance(v, (list, tuple)) else v for k, v in aug.items()}
+            )
+        )
         self.runway = dict(runway) if runway else None
         self.test_approaches = list(test_approaches) if test_approaches else None
         self.synthesize_if_missing = bool(synthesize_if_missing)
@@ -173,16 +188,26 @@ class LandingDataModule(GroupSplitDataModule):
                 if unknown:
                     raise ConfigError(f"data.test_approaches: {unknown} not under {self.root} (have {names})")
                 rest = [n for n in names if n not in self.test_approaches]
-                sp = split_groups(rest, (0.85, 0.15, 0.0), self.split_seed) if len(rest) >= 2 else {"train": np.array(rest), "val": np.array([])}
+                sp = (
+                    split_groups(rest, (0.85, 0.15, 0.0), self.split_seed)
+                    if len(rest) >= 2
+                    else {"train": np.array(rest), "val": np.array([])}
+                )
                 parts = {"train": set(sp["train"]), "val": set(sp["val"]), "test": set(self.test_approaches)}
             else:
-                parts = {k: set(v) for k, v in split_groups(names, self.split_fractions, self.split_seed).items()}
+                parts = {
+                    k: set(v) for k, v in split_groups(names, self.split_fractions, self.split_seed).items()
+                }
             self._splits = {k: [p for p in seqs if p.name in v] for k, v in parts.items()}
         return self._splits
 
     def build_dataset(self, split: str) -> Dataset:
         return LandingFrames(
-            self.splits()[split], self.image_size, self.augment if split == "train" else None, self.seed, self.runway
+            self.splits()[split],
+            self.image_size,
+            self.augment if split == "train" else None,
+            self.seed,
+            self.runway,
         )
 
     def model_overrides(self) -> dict[str, Any]:
@@ -223,8 +248,18 @@ def synthesize_approaches(
     base = LandNetCalibration()
     s = width / base.width
     if abs(height - base.height * s) > 1.0:
-        raise ConfigError(f"data.synth: {width}x{height} changes the 640x512 aspect ratio; use height={round(base.height * s)}")
-    calib = replace(base, width=int(width), height=int(height), fx=base.fx * s, fy=base.fy * s, cx=(width - 1) / 2, cy=(height - 1) / 2)
+        raise ConfigError(
+            f"data.synth: {width}x{height} changes the 640x512 aspect ratio; use height={round(base.height * s)}"
+        )
+    calib = replace(
+        base,
+        width=int(width),
+        height=int(height),
+        fx=base.fx * s,
+        fy=base.fy * s,
+        cx=(width - 1) / 2,
+        cy=(height - 1) / 2,
+    )
     wcfg = None
     if world:
         from datasets.synth.world.ortho import OrthoConfig

@@ -180,7 +180,7 @@ def trajectory_figures(data: dict[str, np.ndarray], T_est: np.ndarray, method: s
             ax.plot(h, g[:, k], "k-")
             ax.plot(h, e[:, k], "r.", ms=3)
             ax.invert_xaxis()
-            for _, hi, lo in BANDS[:-1]:
+            for _, _hi, lo in BANDS[:-1]:
                 ax.axvline(lo, color="0.8", lw=0.8)
             ax.set_xlabel("height above runway (ft)")
             ax.set_ylabel(label)

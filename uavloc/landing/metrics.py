@@ -31,7 +31,11 @@ def wrap_deg(a: np.ndarray) -> np.ndarray:
 
 def aircraft_errors(T_rc_est: np.ndarray, T_rc_gt: np.ndarray, T_bc: np.ndarray) -> dict[str, np.ndarray]:
     """Per-frame signed errors (estimate - truth) of the aircraft position (m) and Euler angles (deg)."""
-    A, B = aircraft_T_rb(T_rc_est, T_bc), aircraft_T_rb(T_rc_gt, T_bc)
+    return body_errors(aircraft_T_rb(T_rc_est, T_bc), aircraft_T_rb(T_rc_gt, T_bc))
+
+
+def body_errors(A: np.ndarray, B: np.ndarray) -> dict[str, np.ndarray]:
+    """Signed errors of body poses ``A`` (estimate) vs ``B`` (truth), both ``[N,4,4]`` body -> runway."""
     d = A[:, :3, 3] - B[:, :3, 3]
     ypr = wrap_deg(np.degrees(attitude_in_frame(A[:, :3, :3]) - attitude_in_frame(B[:, :3, :3])))
     return {
@@ -51,7 +55,9 @@ def rmse(errors: Mapping[str, np.ndarray], mask: np.ndarray | None = None) -> di
     return out
 
 
-def band_masks(height_ft: np.ndarray, bands: Sequence[tuple[str, float, float]] = BANDS) -> dict[str, np.ndarray]:
+def band_masks(
+    height_ft: np.ndarray, bands: Sequence[tuple[str, float, float]] = BANDS
+) -> dict[str, np.ndarray]:
     h = np.asarray(height_ft, np.float64)
     return {name: (h <= hi) & (h > lo) if np.isfinite(hi) else (h > lo) for name, hi, lo in bands}
 
@@ -75,12 +81,17 @@ def table3_markdown(results: Mapping[str, Mapping[str, float]]) -> str:
 
 def table4_markdown(results: Mapping[str, Mapping[str, Mapping[str, float]]]) -> str:
     """Table 4 layout: rows = (flight height band, method), columns = the six RMSEs."""
-    lines = ["| Flight height (ft) | Method | " + " | ".join(HEADERS) + " |", "|---|---|" + "---|" * len(HEADERS)]
+    lines = [
+        "| Flight height (ft) | Method | " + " | ".join(HEADERS) + " |",
+        "|---|---|" + "---|" * len(HEADERS),
+    ]
     for band, _, _ in BANDS:
         for method, per_band in results.items():
             r = per_band.get(band)
             if r is not None:
-                lines.append(f"| {band} | {method} | " + " | ".join(_cell(r.get(k), k) for k in COLUMNS) + " |")
+                lines.append(
+                    f"| {band} | {method} | " + " | ".join(_cell(r.get(k), k) for k in COLUMNS) + " |"
+                )
     return "\n".join(lines) + "\n"
 
 

@@ -12,7 +12,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavloc.geometry import R_NED_ENU, invert, make_pose, matrix_to_euler, quat_normalize, quat_to_matrix
+from uavloc.geometry import (
+    R_BC_FORWARD,
+    R_ENU_NED,
+    R_NED_ENU,
+    euler_to_matrix,
+    invert,
+    make_pose,
+    matrix_to_euler,
+    quat_normalize,
+    quat_to_matrix,
+)
 from uavloc.landing.runway import Runway
 
 
@@ -51,8 +61,30 @@ def to_wgs84(runway: Runway, T_rx: np.ndarray) -> AircraftPose:
     frame = runway.frame
     p = T_rx[:, :3, 3]
     lat, lon, alt = frame.from_enu(p)
-    R_local = np.swapaxes(frame.R_enu_enulocal(lat, lon), -1, -2) @ T_rx[:, :3, :3]  # in the ENU at the aircraft
+    R_local = (
+        np.swapaxes(frame.R_enu_enulocal(lat, lon), -1, -2) @ T_rx[:, :3, :3]
+    )  # in the ENU at the aircraft
     ypr = np.degrees(matrix_to_euler(R_NED_ENU @ R_local, "ZYX"))
     return AircraftPose(
         np.degrees(lat), np.degrees(lon), alt, ypr[:, 0] % 360.0, ypr[:, 1], ypr[:, 2], p, p[:, 2] / 0.3048
     )
+
+
+def camera_as_forward_body(T_rc: np.ndarray) -> np.ndarray:
+    """Camera poses re-axed to a forward-looking FRD frame (x optical axis, y right, z down), so a level
+    forward camera reads pitch = roll = 0 in `to_wgs84`."""
+    out = np.array(T_rc, np.float64, copy=True)
+    out[..., :3, :3] = T_rc[..., :3, :3] @ R_BC_FORWARD.T
+    return out
+
+
+def from_wgs84(
+    runway: Runway, lat_deg: np.ndarray, lon_deg: np.ndarray, alt_m: np.ndarray,
+    yaw_deg: np.ndarray, pitch_deg: np.ndarray, roll_deg: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """Flight data (poses.csv columns) -> ``[N,4,4]`` body -> runway frame; inverse of `to_wgs84`."""
+    frame = runway.frame
+    lat, lon = np.radians(lat_deg), np.radians(lon_deg)
+    p = frame.to_enu(lat, lon, np.asarray(alt_m, np.float64))
+    R_nb = euler_to_matrix(np.radians(np.stack([yaw_deg, pitch_deg, roll_deg], -1)), "ZYX")
+    return make_pose(frame.R_enu_enulocal(lat, lon) @ R_ENU_NED @ R_nb, p)
