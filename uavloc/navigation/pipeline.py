@@ -40,12 +40,13 @@ class Navigator:
         global_map: SegmentMap,
         camera: PinholeCamera,
         T_bc: np.ndarray,
-        config: NavigationConfig = NavigationConfig(),
+        config: NavigationConfig | None = None,
         describe: Callable[[list[np.ndarray]], np.ndarray] | None = None,
     ):
         self.map = global_map
         self.camera = camera
         self.T_bc = np.asarray(T_bc, dtype=np.float64)
+        config = NavigationConfig() if config is None else config
         self.config = config
         self.describe = describe
         self.ekf = ErrorStateEKF(

@@ -1,0 +1,192 @@
+"""``uavloc build-map`` and ``uavloc navigate``: the segment map and the segment-EKF loop from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from uavloc.errors import InputError
+
+__all__ = ["add_parser"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    b = sub.add_parser("build-map", help="global segment map from mapping frames with reference poses")
+    b.add_argument(
+        "--segments", required=True, help="frame-segments .npz of the mapping run (with T_wc per frame)"
+    )
+    b.add_argument("--descriptor", help="segmap .onnx (else the descriptors stored in the file are used)")
+    b.add_argument(
+        "--merge-radius", type=float, default=0.5, help="m; merges observations without instance ids"
+    )
+    b.add_argument("--out", required=True, help="output map .npz")
+    b.set_defaults(func=run_build_map)
+
+    n = sub.add_parser("navigate", help="segment-based localisation: IMU + segments -> EKF trajectory")
+    n.add_argument("--map", required=True, help="global segment map .npz (uavloc build-map)")
+    n.add_argument("--imu", required=True, help="EuRoC imu0/data.csv (or its folder, with sensor.yaml)")
+    src = n.add_mutually_exclusive_group(required=True)
+    src.add_argument(
+        "--frames", help="RGB-D sequence folder (rgb/, depth/, intrinsics.json); needs --segmenter"
+    )
+    src.add_argument("--segments", help="frame-segments .npz (segments already extracted)")
+    n.add_argument("--segmenter", help="maskrcnn .onnx (with --frames)")
+    n.add_argument("--descriptor", help="segmap .onnx (else the descriptors in --segments are used)")
+    n.add_argument("--groundtruth", help="EuRoC ground-truth CSV: initial state and error statistics")
+    n.add_argument(
+        "--init", help="initial body state 'x,y,z,qw,qx,qy,qz' (world, m) when there is no ground truth"
+    )
+    n.add_argument(
+        "--camera-to-body", default="forward", help="'forward' (FRD body, camera along x) or a JSON 4x4 T_bc"
+    )
+    n.add_argument("--config", help="navigation config (JSON or YAML); see docs/navigation.md")
+    n.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="config override, e.g. match.k=3"
+    )
+    n.add_argument("--out", required=True, help="output folder")
+    n.add_argument("--no-plots", action="store_true")
+    n.set_defaults(func=run_navigate)
+
+
+def _describer(path: str | None):
+    if path is None:
+        return None
+    from uavloc.segments.descriptor import SegmentDescriber
+
+    return SegmentDescriber(path).describe
+
+
+def run_build_map(args: argparse.Namespace) -> int:
+    from .frames_io import load_frames
+    from .maps import build_global_map
+
+    frames, camera, _ = load_frames(args.segments)
+    describe = _describer(args.descriptor)
+    for f in frames:
+        if describe is not None and len(f):
+            f.descriptors = describe(f.segments())
+        elif f.descriptors is None:
+            raise InputError(f"{args.segments}: segments have no descriptors; pass --descriptor segmap.onnx")
+    gmap = build_global_map(
+        frames,
+        merge_radius_m=args.merge_radius,
+        meta={"descriptor": args.descriptor or "stored", "camera": camera.to_dict()},
+    )
+    gmap.save(args.out)
+    print(
+        f"global map: {len(gmap)} segments from {sum(len(f) for f in frames)} observations in {len(frames)} frames -> {args.out}"
+    )
+    return 0
+
+
+def _overrides(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise InputError(f"--set {item!r}: use KEY=VALUE, e.g. --set match.k=3")
+        k, v = item.split("=", 1)
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
+def _T_bc(text: str) -> np.ndarray:
+    from .synthetic_scene import T_BC_FORWARD
+
+    if text == "forward":
+        return T_BC_FORWARD.copy()
+    try:
+        T = np.asarray(json.loads(text), dtype=np.float64)
+    except (json.JSONDecodeError, ValueError):
+        raise InputError(f"--camera-to-body {text!r}: give 'forward' or a JSON 4x4 matrix") from None
+    if T.shape != (4, 4):
+        raise InputError(f"--camera-to-body must be 4x4, got shape {T.shape}")
+    return T
+
+
+def _frames_from_rgbd(args, describe):
+    from .frontend import MaskRcnnFrontEnd, load_rgbd, read_rgbd_sequence
+
+    if not args.segmenter:
+        raise InputError(
+            "--frames needs --segmenter maskrcnn.onnx (or pass --segments with extracted segments)"
+        )
+    items, camera, scale = read_rgbd_sequence(args.frames)
+    front = MaskRcnnFrontEnd(args.segmenter, camera)
+    t0 = items[0][0]
+    frames = []
+    for t_ns, rgb_p, depth_p in items:
+        rgb, depth = load_rgbd(rgb_p, depth_p, scale)
+        frames.append(front(rgb, depth, (t_ns - t0) * 1e-9))
+    return frames, camera, t0
+
+
+def run_navigate(args: argparse.Namespace) -> int:
+    from uavloc.imu import read_euroc_groundtruth, read_euroc_imu
+    from uavloc.imu.synthetic import Trajectory
+
+    from .config import load_navigation_config
+    from .evaluation import dead_reckoning, trajectory_errors
+    from .frames_io import load_frames
+    from .maps import SegmentMap
+    from .outputs import plot_run, write_run
+    from .pipeline import Navigator, run_navigation
+
+    cfg = load_navigation_config(args.config, _overrides(args.set))
+    gmap = SegmentMap.load(args.map)
+    describe = _describer(args.descriptor)
+    if args.segments:
+        frames, camera, t0_frames = load_frames(args.segments)
+    else:
+        frames, camera, t0_frames = _frames_from_rgbd(args, describe)
+    imu = read_euroc_imu(args.imu)
+    gt = read_euroc_groundtruth(args.groundtruth) if args.groundtruth else None
+    t0_ns = int(gt.t_ns[0]) if gt is not None else int(imu.t_ns[0])
+    imu = imu.slice_time(t0_ns, imu.t_ns[-1] + 1)
+    t_imu = imu.seconds(t0_ns)
+    for f in frames:  # frame times are relative to their own origin
+        f.t = f.t + (t0_frames - t0_ns) * 1e-9
+    T_bc = _T_bc(args.camera_to_body)
+    nav = Navigator(gmap, camera, T_bc, cfg, describe)
+    if gt is not None:
+        p0, q0 = gt.p[0], gt.q[0]
+        v0 = gt.v[0] if np.all(np.isfinite(gt.v[0])) else np.zeros(3)
+    elif args.init:
+        vals = [float(x) for x in args.init.split(",")]
+        if len(vals) != 7:
+            raise InputError(f"--init {args.init!r}: give 7 numbers x,y,z,qw,qx,qy,qz")
+        p0, q0, v0 = np.array(vals[:3]), np.array(vals[3:]), np.zeros(3)
+    else:
+        raise InputError("no initial state: pass --groundtruth gt.csv or --init x,y,z,qw,qx,qy,qz")
+    nav.initialize(0.0, p0, v0, q0)
+    res = run_navigation(nav, imu, t_imu, frames)
+    summary = {"config": cfg.to_dict(), "stats": res.stats, "map_segments": len(gmap)}
+    kinds = [r["kind"] for r in res.diagnostics]
+    summary["updates"] = {k: kinds.count(k) for k in ("pose", "landmarks", "none")}
+    summary["accepted"] = int(sum(bool(r["accepted"]) for r in res.diagnostics))
+    n_m = sum(r["n_matches"] for r in res.diagnostics)
+    summary["match_precision"] = sum(r["n_correct"] for r in res.diagnostics) / n_m if n_m else None
+    gt_p = dr = None
+    if gt is not None:
+        truth = Trajectory.from_groundtruth(gt, t0_ns)
+        inside = t_imu <= truth.t[-1]
+        err = trajectory_errors(t_imu[inside], res.p[inside], res.q[inside], truth)
+        summary["errors"] = {k: v for k, v in err.items() if not isinstance(v, np.ndarray)}
+        gt_p = truth.resample(np.clip(t_imu, truth.t[0], truth.t[-1])).p
+        dr, dq = dead_reckoning(imu, t_imu, p0, v0, q0)
+        summary["imu_only_final_error_m"] = float(np.linalg.norm(dr[inside][-1] - gt_p[inside][-1]))
+    paths = write_run(args.out, res, t0_ns, summary)
+    plots = [] if args.no_plots else plot_run(Path(args.out) / "plots", res, gt_p, dr)
+    line = f"{len(res.diagnostics)} frames, {summary['accepted']} updates accepted, {res.stats['realtime_factor']:.1f}x real time"
+    if "errors" in summary:
+        line += f"; position RMSE {summary['errors']['position_rmse_m']:.3f} m"
+    print(line)
+    print(
+        f"wrote {', '.join(str(p) for p in paths.values())}" + (f" and {len(plots)} plots" if plots else "")
+    )
+    return 0
