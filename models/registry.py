@@ -41,4 +41,4 @@ def create_model(name: str, **kwargs: Any) -> nn.Module:
 
 def _import_all() -> None:
     # Importing the architecture modules runs their @register_model decorators.
-    from models import maskrcnn_lite, mobileone_unet, segmap, yolo  # noqa: F401
+    from models import landnet, maskrcnn_lite, mobileone_unet, posenet, segmap, yolo  # noqa: F401

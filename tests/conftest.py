@@ -103,3 +103,42 @@ def tiny_world_root(tmp_path_factory) -> Path:
     )  # fmt: skip
     run_world(job, log=lambda *a, **k: None)
     return root
+
+
+# LandNet / PoseNet: a network and approach set small enough for one CPU step in seconds.
+TINY_LANDNET_NET = dict(
+    image_size=(64, 64), stem_channels=8, cnn_width=8, stage_blocks=(1, 1, 1, 1), embed_dim=16, num_heads=2,
+    head_hidden=16,
+)  # fmt: skip
+TINY_LANDNET = [
+    "model.net.stem_channels=8",
+    "model.net.cnn_width=8",
+    "model.net.stage_blocks=[1,1,1,1]",
+    "model.net.embed_dim=16",
+    "model.net.num_heads=2",
+    "model.net.head_hidden=16",
+]
+TINY_POSENET = ["model.net.backbone=resnet18", "model.net.head_hidden=16"]
+TINY_LANDING = [
+    "data.image_size=[64,64]",
+    "data.batch_size=2",
+    "data.eval_batch_size=4",
+    "data.num_workers=0",
+    "data.split_fractions=[0.34,0.33,0.33]",
+    "trainer.log_every_n_steps=1",
+    "callbacks.progress_bar=null",
+]
+
+
+@pytest.fixture(scope="session")
+def tiny_landing_root(tmp_path_factory) -> Path:
+    """Three 4-frame 80x64 runway approaches (one per split) on a small airfield map."""
+    from datasets.landing.dataset import synthesize_approaches
+
+    root = tmp_path_factory.mktemp("landing") / "tiny"
+    world = {"size_m": [2048.0, 512.0], "dsm_res_m": 4.0, "ortho": {"res_m": 2.0, "band_rows": 128, "margin_m": 32}}
+    synthesize_approaches(
+        str(root), approaches=3, frames=4, width=80, height=64, start_ft=120.0, align_ft=60.0, world=world,
+        ir_every=3, log=None,
+    )  # fmt: skip
+    return root

@@ -19,6 +19,11 @@ def _extra_args(experiment: str, request) -> list[str]:
         return [*TINY_SEGMAP, f"data.root={request.getfixturevalue('tiny_segment_root')}"]
     if experiment.startswith("pilot"):
         return [*TINY_PILOT, f"data.root={request.getfixturevalue('tiny_world_root')}"]
+    if experiment.startswith(("landnet", "posenet")):
+        from tests.conftest import TINY_LANDING, TINY_LANDNET, TINY_POSENET
+
+        net = TINY_POSENET if experiment.startswith("posenet") else TINY_LANDNET
+        return [*TINY_LANDING, *net, f"data.root={request.getfixturevalue('tiny_landing_root')}"]
     raise AssertionError(f"add test arguments for the new experiment {experiment}")
 
 
