@@ -23,15 +23,9 @@ from uavloc.errors import DataError
 from uavloc.geometry import LocalFrame, PinholeCamera
 from uavloc.io_atomic import atomic_text_file, write_bytes_atomic, write_json_atomic
 from uavloc.sequence.manifest import make_manifest
-from uavloc.sequence.poses import T_cw_to_pilot_pose
+from uavloc.sequence.poses import pose_line
 
 SIDECARS = ".frames"
-
-
-def pose_line(name: str, frame: LocalFrame, T_cw: np.ndarray) -> str:
-    """``name lon lat alt roll pitch yaw`` with fixed decimals (1e-9 deg ~ 0.1 mm, 1e-6 deg)."""
-    lon, lat, alt, roll, pitch, yaw = (float(v) for v in T_cw_to_pilot_pose(frame, T_cw))
-    return f"{name} {lon:.10f} {lat:.10f} {alt:.4f} {roll:.6f} {pitch:.6f} {yaw:.6f}"
 
 
 def intrinsics_line(name: str, cam: PinholeCamera) -> str:

@@ -44,7 +44,8 @@ def robust_cost(squared: np.ndarray, kind: str = "huber", scale: float = 0.1, al
 
 def bilinear_corners(height: int, width: int, uv: np.ndarray):
     """Flat indices [4,P] of the four taps (00, 10, 01, 11) around ``uv`` [P,2] (border-clamped), the
-    fractional offsets a, b [P,1] and the inside mask [P]."""
+    fractional offsets a, b [P,1] and the inside mask [P]; non-finite points count as outside."""
+    uv = np.where(np.isfinite(uv), uv, -1.0)
     u = np.clip(uv[:, 0], 0, width - 1)
     v = np.clip(uv[:, 1], 0, height - 1)
     u0 = np.minimum(np.floor(u), max(width - 2, 0))

@@ -51,6 +51,7 @@ __all__ = [
     "R_enu_cam_to_pilot_euler",
     "pilot_pose_to_T_cw",
     "T_cw_to_pilot_pose",
+    "pose_line",
 ]
 
 # OpenCV camera axes expressed in the OpenGL/OSG camera (y and z flipped); its own inverse.
@@ -106,3 +107,9 @@ def T_cw_to_pilot_pose(
     R_local_w = np.swapaxes(frame.R_enu_enulocal(np.radians(lat_deg), np.radians(lon_deg)), -1, -2)
     roll, pitch, yaw = R_enu_cam_to_pilot_euler(R_local_w @ R_w_cam)
     return lon_deg, lat_deg, alt, roll, pitch, yaw
+
+
+def pose_line(name: str, frame: LocalFrame, T_cw: np.ndarray) -> str:
+    """``name lon lat alt roll pitch yaw`` with fixed decimals (1e-10 deg ~ 0.01 mm, 1e-6 deg)."""
+    lon, lat, alt, roll, pitch, yaw = (float(v) for v in T_cw_to_pilot_pose(frame, T_cw))
+    return f"{name} {lon:.10f} {lat:.10f} {alt:.4f} {roll:.6f} {pitch:.6f} {yaw:.6f}"

@@ -116,9 +116,17 @@ class Sequence:
     # ------------------------------------------------------------------ open
     @classmethod
     def open(
-        cls, folder: str | Path, camera: PinholeCamera | None = None, origin: LocalFrame | None = None
+        cls,
+        folder: str | Path,
+        camera: PinholeCamera | None = None,
+        origin: LocalFrame | None = None,
+        check_files: bool = True,
     ) -> Sequence:
-        """Open and validate; a folder without manifest (a real PiLoT release) needs ``camera`` and ``origin``."""
+        """Open and validate; a folder without manifest (a real PiLoT release) needs ``camera`` and ``origin``.
+
+        ``check_files=False`` skips the per-frame image/depth existence checks: the runtime flies over
+        a missing frame (logging it) instead of refusing the whole flight.
+        """
         folder = Path(folder)
         if not folder.is_dir():
             raise DataError(f"{folder}: not a folder")
@@ -152,13 +160,13 @@ class Sequence:
                 raise DataError(f"{path}: no intrinsics for {missing[0]} ({len(missing)} frames missing)")
             cameras = [per[n] for n in names]
         images = folder / manifest["images"].get("folder", "images")
-        missing = [n for n in names if not (images / n).is_file()]
+        missing = [n for n in names if not (images / n).is_file()] if check_files else []
         if missing:
             raise DataError(
                 f"{images / missing[0]}: missing image listed in poses.txt ({len(missing)} missing in all)"
             )
         seq = cls(folder, manifest, names, poses, cameras)
-        if manifest.get("depth") is not None:
+        if manifest.get("depth") is not None and check_files:
             absent = [n for n in names if not seq.depth_path(n).is_file()]
             if absent:
                 raise DataError(

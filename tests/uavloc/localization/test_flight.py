@@ -1,0 +1,130 @@
+"""The dual-thread tracker: converges over a flight, keeps order with a slow renderer, survives bad frames."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from uavloc.geometry.se3 import se3_exp
+from uavloc.localization.extractor import GreyExtractor
+from uavloc.localization.flight import FlightConfig, FlightTracker, Frame
+from uavloc.localization.localizer import LocalizerConfig
+from uavloc.metrics.pose import pose_errors
+
+# Grey-intensity LM (no trained model needed): few hypotheses keep the test fast.
+LOCALIZER = dict(
+    robust_scale=0.1, n_anchors=400, yaw_offsets_deg=(0,), pitch_offsets_deg=(0,), cold_yaw_offsets_deg=(0, -2, 2),
+    cold_pitch_offsets_deg=(0,), cold_translation_m=0.0, max_cost=0.02, damping=(1e-3,) * 6,
+)  # fmt: skip
+
+
+def _factory(scene, delay_s: float = 0.0, fail_at: set[int] | None = None):
+    calls = {"n": 0}
+
+    def make():
+        from uavloc.render import Renderer
+
+        renderer = Renderer(64, 48)
+
+        def render(camera, T_cw):
+            calls["n"] += 1
+            if delay_s:
+                time.sleep(delay_s * (1 + (calls["n"] % 3)))  # uneven, slow renders
+            if fail_at and calls["n"] - 1 in fail_at:
+                from uavloc.errors import InputError
+
+                raise InputError("camera outside the map (test)")
+            return renderer.render(scene, camera, T_cw)
+
+        return render
+
+    return make
+
+
+def _frames(flight, drop: set[int] = frozenset()):
+    _, poses, images, _ = flight
+    return [Frame(i, f"{i:05d}.png", 0.1 * i, None if i in drop else images[i], "missing" if i in drop else "")
+            for i in range(len(poses))]  # fmt: skip
+
+
+def _tracker(flight, scene, **factory):
+    camera = flight[0]
+    cfg = LocalizerConfig(**LOCALIZER)
+    return FlightTracker(GreyExtractor(), _factory(scene, **factory), camera, cfg, FlightConfig(lag=2))
+
+
+def test_tracker_follows_the_flight(flight, terrain_scene):
+    scene, _ = terrain_scene
+    _, poses, _, _ = flight
+    T0 = se3_exp(np.array([0.01, -0.01, 0.005, 2.0, -2.0, 1.0])) @ poses[0]
+    rows = _tracker(flight, scene).run(_frames(flight), T0)
+    assert [r.index for r in rows] == list(range(len(poses)))
+    err = pose_errors(np.stack([r.T_cw for r in rows]), poses)
+    prior = pose_errors(T0[None], poses[:1])["translation_m"][0]
+    assert np.mean([r.accepted for r in rows]) >= 0.8
+    assert np.median(err["translation_m"]) < 0.5 * prior
+    assert np.median(err["rotation_deg"]) < 0.5
+
+
+def test_slow_renderer_gives_the_same_rows_in_order(flight, terrain_scene):
+    scene, _ = terrain_scene
+    _, poses, _, _ = flight
+    T0 = se3_exp(np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])) @ poses[0]
+    fast = _tracker(flight, scene).run(_frames(flight)[:6], T0)
+    result = {}
+    thread = threading.Thread(
+        target=lambda: result.update(rows=_tracker(flight, scene, delay_s=0.03).run(_frames(flight)[:6], T0))
+    )
+    thread.start()
+    thread.join(timeout=120)
+    assert not thread.is_alive(), "the tracker deadlocked with a slow renderer"
+    slow = result["rows"]
+    assert [r.index for r in slow] == list(range(6))
+    # The reference of frame i depends only on frame i-2's estimate, never on timing: same poses.
+    for a, b in zip(fast, slow):
+        np.testing.assert_allclose(a.T_cw, b.T_cw, atol=1e-9)
+        assert slow[-1].timings_ms["render_ms"] >= 25
+
+
+def test_dropped_frames_and_failed_renders_get_rows_and_tracking_recovers(flight, terrain_scene):
+    scene, _ = terrain_scene
+    _, poses, _, _ = flight
+    rows = _tracker(flight, scene, fail_at={6}).run(_frames(flight, drop={3}), poses[0])
+    assert len(rows) == len(poses)
+    assert not rows[3].accepted and rows[3].reason == "missing"
+    assert not rows[6].accepted and "render failed" in rows[6].reason
+    assert rows[3].wide_search is False and rows[4].wide_search is True  # a rejection widens the next search
+    assert rows[-1].accepted
+    err = pose_errors(rows[-1].T_cw[None], poses[-1:])
+    assert err["translation_m"][0] < 3.0
+
+
+def test_a_teleport_is_rejected_not_followed(flight, terrain_scene):
+    scene, _ = terrain_scene
+    camera, poses, images, _ = flight
+    frames = _frames(flight)[:6]
+    # frame 4 shows a view 200 m away: the estimate must not jump there.
+    jumped = se3_exp(np.array([0, 0, 0, 200.0, 0, 0])) @ poses[4]
+    from uavloc.render import Renderer
+
+    with Renderer(64, 48) as r:
+        frames[4] = Frame(4, "00004.png", 0.4, r.render(scene, camera, jumped).rgb)
+    tracker = _tracker(flight, scene)
+    tracker.config.max_jump_m = 15.0
+    rows = tracker.run(frames, poses[0])
+    assert not rows[4].accepted
+    err = pose_errors(rows[4].T_cw[None], poses[4:5])["translation_m"][0]
+    assert err < 10.0  # it kept the motion prediction
+
+
+@pytest.mark.parametrize("bad", ["nan", "shape"])
+def test_bad_initial_pose_is_a_one_line_error(bad, flight):
+    from uavloc.errors import InputError
+    from uavloc.localization.pipeline import initial_pose
+
+    T = np.full((4, 4), np.nan) if bad == "nan" else np.eye(3)
+    with pytest.raises(InputError, match="T_init must be a finite 4x4 pose"):
+        initial_pose(None, 0, 0, 0, T_init=T)

@@ -1,0 +1,56 @@
+"""Runtime hypotheses and anchors against the torch training code and OpenCV's projection."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import torch
+
+from models.pose_sampling import rotation_aware_hypotheses as torch_hypotheses
+from uavloc.geometry.se3 import se3_exp
+from uavloc.localization.sampling import (
+    recenter_pose,
+    rotation_aware_hypotheses,
+    sample_anchors,
+    uncenter_pose,
+)
+
+
+def test_hypotheses_equal_the_training_code():
+    T = se3_exp(np.array([0.3, -0.2, 1.1, 20.0, -5.0, 300.0]))
+    args = dict(
+        yaw_offsets_deg=(0, -4, 4), pitch_offsets_deg=(0, 3), translation_offsets_m=((0, 0, 0), (5, -2, 1))
+    )
+    ours = rotation_aware_hypotheses(T, **args)
+    ref = torch_hypotheses(torch.from_numpy(T)[None], **args)[0].numpy()
+    assert ours.shape == (12, 4, 4)
+    np.testing.assert_allclose(ours, ref, atol=1e-12)
+    np.testing.assert_allclose(ours[0], T, atol=1e-12)  # the prior itself comes first
+
+
+def test_anchors_reproject_to_their_pixels_with_their_depth():
+    rng = np.random.default_rng(0)
+    depth = rng.uniform(50, 80, (48, 64)).astype(np.float32)
+    depth[:10] = 0  # sky: never sampled
+    K = np.array([[60.0, 0, 31.5], [0, 60.0, 23.5], [0, 0, 1]])
+    T = se3_exp(np.array([0.1, 0.2, -0.3, 4.0, 1.0, 2.0]))
+    points, pixels = sample_anchors(depth, K, T, 200, rng)
+    rvec, _ = cv2.Rodrigues(T[:3, :3])
+    uv, _ = cv2.projectPoints(points, rvec, T[:3, 3], K, None)
+    np.testing.assert_allclose(uv[:, 0], pixels, atol=1e-6)
+    assert np.all(pixels[:, 1] >= 10)
+    z = (points @ T[:3, :3].T + T[:3, 3])[:, 2]
+    np.testing.assert_allclose(z, depth[pixels[:, 1].astype(int), pixels[:, 0].astype(int)], rtol=1e-6)
+    empty, _ = sample_anchors(np.zeros_like(depth), K, T, 10, rng)
+    assert empty.shape == (0, 3)
+
+
+def test_recentring_keeps_projections_and_inverts():
+    T = se3_exp(np.array([0.1, -0.4, 0.2, 3e5, -2e5, 5e3]))
+    origin = np.array([2.9e5, -1.7e5, 100.0])
+    X = origin + np.array([[10.0, -3.0, 2.0]])
+    Tc = recenter_pose(T, origin)
+    np.testing.assert_allclose(
+        Tc[:3, :3] @ (X - origin)[0] + Tc[:3, 3], T[:3, :3] @ X[0] + T[:3, 3], atol=1e-6
+    )
+    np.testing.assert_allclose(uncenter_pose(Tc, origin), T, atol=1e-9)

@@ -1,0 +1,92 @@
+"""``uavloc localize`` (one flight) and ``uavloc evaluate`` (every flight under a folder) with a PiLoT ONNX model."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from uavloc.localization.flight import FlightConfig
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", required=True, help="PiLoT feature extractor exported with `python -m export`")
+    p.add_argument(
+        "--map", default=None, help="GeoMap folder or dsm.tif,ortho.tif (default: the sequence's map)"
+    )
+    p.add_argument(
+        "--width", type=int, default=None, help="working image width in px (default: the camera's)"
+    )
+    p.add_argument(
+        "--init-noise-m", type=float, default=5.0, help="1-sigma noise of the initial position prior"
+    )
+    p.add_argument(
+        "--init-noise-deg", type=float, default=2.0, help="1-sigma noise of the initial attitude prior"
+    )
+    p.add_argument("--max-cost", type=float, default=None, help="accept a frame up to this final cost")
+    p.add_argument(
+        "--lag", type=int, default=2, help="frames between the pose a reference is rendered at and its query"
+    )
+    p.add_argument("--max-frames", type=int, default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=None, help="onnxruntime intra-op threads")
+    p.add_argument("--no-plots", action="store_true")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("localize", help="track a flight against a map and geolocate its targets")
+    _common(p)
+    p.add_argument("--sequence", required=True, help="sequence folder (poses.txt, images/, manifest.json)")
+    p.add_argument(
+        "--targets", default=None, help="'name target_id u v' lines (default: the sequence's targets.txt)"
+    )
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=_localize)
+
+    p = sub.add_parser("evaluate", help="localise every sequence under a folder and print the table")
+    _common(p)
+    p.add_argument("--root", required=True, help="folder holding sequences (e.g. a SynthCity-like preset)")
+    p.add_argument("--out", required=True, help="output folder: one subfolder per sequence + summary")
+    p.add_argument("--match", default=None, help="only sequences whose name contains this")
+    p.set_defaults(func=_evaluate)
+
+
+def _settings(args: argparse.Namespace) -> dict:
+    localizer = {} if args.max_cost is None else {"max_cost": args.max_cost}
+    return dict(
+        map_path=args.map,
+        width=args.width,
+        init_noise_m=args.init_noise_m,
+        init_noise_deg=args.init_noise_deg,
+        seed=args.seed,
+        max_frames=args.max_frames,
+        localizer=localizer,
+        flight=FlightConfig(lag=args.lag),
+        plots=not args.no_plots,
+    )
+
+
+def _localize(args: argparse.Namespace) -> int:
+    from uavloc.localization.extractor import FeatureExtractor
+    from uavloc.localization.pipeline import localize_sequence
+    from uavloc.localization.report import flight_table
+
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
+    extractor = FeatureExtractor(args.model, intra_op_threads=args.threads)
+    result = localize_sequence(
+        extractor, args.sequence, targets=args.targets, out=args.out, **_settings(args)
+    )
+    print(flight_table([result]))
+    print(f"wrote {result.out}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from uavloc.localization.report import evaluate_folder
+
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
+    table = evaluate_folder(
+        args.model, Path(args.root), Path(args.out), match=args.match, threads=args.threads, **_settings(args)
+    )
+    print(table)
+    return 0

@@ -1,0 +1,290 @@
+"""Ego-pose tracking over a flight: a render thread and a localisation thread, as papers/000 section 1.3.
+
+The render thread renders the reference view of frame ``i`` (RGB + depth) at the motion model's
+prediction made from the estimate of frame ``i - lag`` (a fixed lag, 2 by default), and extracts
+its features; the localisation thread extracts the query's features and runs JNGO from the
+prediction made from frame ``i - 1``. The two overlap on two cores. Outputs come out in frame
+order whatever the speed of either thread: the only hand-over is one bounded queue in frame order,
+and the render thread waits for nothing but the estimate ``lag`` frames back, which the
+localisation thread has always published before it asks for the next render (no cycle, no
+deadlock). A frame that cannot be read, a render that fails, or an estimate that is rejected gets
+a row with the reason, the motion prediction as its pose, and widens the next search.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from uavloc.errors import UavlocError
+from uavloc.geometry import PinholeCamera
+from uavloc.localization.extractor import FeatureExtractor, Pyramid
+from uavloc.localization.localizer import FrameLocalizer, LocalizerConfig
+from uavloc.localization.motion import ConstantVelocity
+from uavloc.localization.targets import STATUS_REASONS, lift_pixels
+from uavloc.localization.working_size import to_working
+
+log = logging.getLogger(__name__)
+
+RenderFn = Callable[[PinholeCamera, np.ndarray], Any]  # (camera, T_cw) -> object with .rgb, .depth
+
+
+@dataclass
+class FlightConfig:
+    """How the tracker runs; every number a user may tune."""
+
+    lag: int = 2  # frames between the estimate a reference is rendered from and its query
+    queue_size: int = 2  # rendered references waiting for the localiser
+    max_jump_m: float = 30.0  # reject an estimate this far from the prediction (per second of gap, +)
+    max_jump_deg: float = 20.0
+    lost_after: int = 5  # consecutive rejections that count as one tracking loss
+    render_timeout_s: float = 60.0  # a render slower than this is reported as failed, never awaited forever
+    default_fps: float = 10.0  # frame rate assumed when the sequence has no timestamps
+
+
+@dataclass
+class Frame:
+    """One query frame as the pipeline receives it (``image`` None = dropped/unreadable, ``error`` says why)."""
+
+    index: int
+    name: str
+    timestamp: float
+    image: np.ndarray | None
+    error: str = ""
+    targets: np.ndarray | None = None  # [T,2] pixels (at the frame's own size) to geolocate
+    target_ids: np.ndarray | None = None
+
+
+@dataclass
+class FrameRow:
+    """The defined output of every frame."""
+
+    index: int
+    name: str
+    timestamp: float
+    T_cw: np.ndarray
+    accepted: bool
+    reason: str
+    cost: float
+    valid_fraction: float
+    wide_search: bool
+    timings_ms: dict[str, float] = field(default_factory=dict)
+    T_ref: np.ndarray | None = None
+    target_ids: np.ndarray | None = None
+    target_uv: np.ndarray | None = None  # pixels at the frame's own size
+    targets_enu: np.ndarray | None = None  # [T,3], NaN where not lifted
+    target_reasons: list[str] = field(default_factory=list)
+
+
+@dataclass
+class _Reference:
+    index: int
+    T_ref: np.ndarray
+    rgb: np.ndarray | None
+    depth: np.ndarray | None
+    pyramid: Pyramid | None
+    error: str
+    render_ms: float
+    extract_ms: float
+
+
+def _rotation_deg(T_a: np.ndarray, T_b: np.ndarray) -> float:
+    R = T_a[:3, :3] @ T_b[:3, :3].T
+    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+
+
+def _centre(T: np.ndarray) -> np.ndarray:
+    return -T[:3, :3].T @ T[:3, 3]
+
+
+class FlightTracker:
+    """Run the dual-thread tracker over frames; ``run`` returns one :class:`FrameRow` per frame, in order."""
+
+    def __init__(
+        self,
+        extractor: FeatureExtractor,
+        make_render: Callable[[], RenderFn],
+        camera: PinholeCamera,
+        localizer: LocalizerConfig,
+        config: FlightConfig | None = None,
+    ):
+        self.extractor = extractor
+        self.make_render = make_render  # called inside the render thread: GL contexts are per thread
+        self.camera = camera
+        self.localizer = FrameLocalizer(localizer, extractor.strides)
+        self.config = config or FlightConfig()
+        self.tracking_losses = 0
+
+    # ----------------------------------------------------------------- threads
+    def run(self, frames: Iterable[Frame], T_init: np.ndarray, n_frames: int | None = None) -> list[FrameRow]:
+        frames = list(frames)
+        cfg = self.config
+        lag = max(1, int(cfg.lag))
+        published: list[FrameRow] = []
+        motion_snapshots: list[ConstantVelocity] = []  # model state after each frame
+        cond = threading.Condition()
+        references: queue.Queue[_Reference | BaseException] = queue.Queue(maxsize=max(1, cfg.queue_size))
+        stop = threading.Event()
+
+        def snapshot_for(i: int) -> ConstantVelocity | None:
+            """Motion model after frame ``i - lag`` (None before that frame exists)."""
+            j = i - lag
+            if j < 0:
+                return None
+            with cond:
+                while len(motion_snapshots) <= j and not stop.is_set():
+                    cond.wait(0.1)
+                return motion_snapshots[j] if len(motion_snapshots) > j else None
+
+        def render_worker() -> None:
+            try:
+                render = self.make_render()
+                for frame in frames:
+                    if stop.is_set():
+                        return
+                    model = snapshot_for(frame.index)
+                    if stop.is_set():
+                        return
+                    T_ref = T_init if model is None or not model.ready else model.predict(frame.timestamp)
+                    t0 = time.perf_counter()
+                    rgb = depth = pyramid = None
+                    error = ""
+                    try:
+                        out = render(self.camera, T_ref)
+                        rgb, depth = out.rgb, out.depth
+                    except UavlocError as exc:
+                        error = f"render failed: {exc}"
+                    t1 = time.perf_counter()
+                    if not error:
+                        if not np.any(depth > 0):
+                            error = "reference render is empty (the map does not cover this view)"
+                        else:
+                            pyramid = self.extractor([rgb])[0]
+                    t2 = time.perf_counter()
+                    item = _Reference(
+                        frame.index, T_ref, rgb, depth, pyramid, error, (t1 - t0) * 1e3, (t2 - t1) * 1e3
+                    )
+                    while not stop.is_set():
+                        try:
+                            references.put(item, timeout=0.1)
+                            break
+                        except queue.Full:
+                            continue
+            except BaseException as exc:  # surfaced in the caller's thread
+                references.put(exc)
+
+        thread = threading.Thread(target=render_worker, name="uavloc-render", daemon=True)
+        thread.start()
+        motion = ConstantVelocity()
+        rejects, losses = 0, 0
+        try:
+            for frame in frames:
+                t_wait = time.perf_counter()
+                try:
+                    ref = references.get(timeout=cfg.render_timeout_s)
+                except queue.Empty:
+                    raise UavlocError(
+                        f"frame {frame.name}: no reference render within {cfg.render_timeout_s:g} s; "
+                        "the renderer is stuck (raise FlightConfig.render_timeout_s for a slow renderer)"
+                    ) from None
+                if isinstance(ref, BaseException):
+                    raise ref
+                if ref.index != frame.index:  # cannot happen with one ordered queue; never emit out of order
+                    raise RuntimeError(f"reference {ref.index} arrived for frame {frame.index}")
+                wait_ms = (time.perf_counter() - t_wait) * 1e3
+                row = self._localize(frame, ref, motion, T_init, rejects > 0 or frame.index == 0)
+                row.timings_ms.update(wait_ms=wait_ms, render_ms=ref.render_ms, extract_ref_ms=ref.extract_ms)
+                if row.accepted:
+                    motion.update(frame.timestamp, row.T_cw)
+                    rejects = 0
+                else:
+                    rejects += 1
+                    if rejects == cfg.lost_after:
+                        losses += 1
+                        log.warning("tracking lost at frame %s (%d rejections in a row)", frame.name, rejects)
+                if frame.error or not row.accepted:
+                    log.info("frame %s rejected: %s", frame.name, row.reason)
+                published.append(row)
+                snap = ConstantVelocity(motion.max_gap_s, motion.damping)
+                snap._t, snap._T = motion._t, motion._T  # immutable tuples: a cheap copy
+                with cond:
+                    motion_snapshots.append(snap)
+                    cond.notify_all()
+        finally:
+            stop.set()
+            with cond:
+                cond.notify_all()
+            thread.join(timeout=5.0)
+        self.tracking_losses = losses
+        return published
+
+    # ----------------------------------------------------------------- one frame
+    def _localize(
+        self, frame: Frame, ref: _Reference, motion: ConstantVelocity, T_init: np.ndarray, wide: bool
+    ) -> FrameRow:
+        cfg = self.config
+        T_pred = motion.predict(frame.timestamp) if motion.ready else T_init
+        base = dict(index=frame.index, name=frame.name, timestamp=frame.timestamp, wide_search=wide)
+        if frame.image is None or frame.error:
+            return FrameRow(**base, T_cw=T_pred, accepted=False, reason=frame.error or "no image", cost=np.inf,
+                            valid_fraction=0.0, T_ref=ref.T_ref)  # fmt: skip
+        if ref.error:
+            return FrameRow(**base, T_cw=T_pred, accepted=False, reason=ref.error, cost=np.inf, valid_fraction=0.0,
+                            T_ref=ref.T_ref)  # fmt: skip
+        t0 = time.perf_counter()
+        query = self.extractor([to_working(frame.image, self.camera)])[0]
+        t1 = time.perf_counter()
+        est = self.localizer.localize(
+            query, ref.pyramid, ref.rgb, ref.depth, self.camera, ref.T_ref, T_pred, wide
+        )
+        t2 = time.perf_counter()
+        reason = est.reason
+        if est.accepted and motion.ready:
+            jump = float(np.linalg.norm(_centre(est.T_cw) - _centre(T_pred)))
+            turn = _rotation_deg(est.T_cw, T_pred)
+            if jump > cfg.max_jump_m or turn > cfg.max_jump_deg:
+                reason = f"jump of {jump:.1f} m / {turn:.1f} deg from the motion prediction"
+        accepted = not reason
+        T_out = est.T_cw if accepted else T_pred
+        lifted = {}
+        if frame.targets is not None and len(frame.targets):
+            lifted = self._lift_targets(frame, T_out, ref, accepted)
+        t3 = time.perf_counter()
+        return FrameRow(
+            **base,
+            T_cw=T_out,
+            accepted=accepted,
+            reason=reason,
+            cost=est.cost,
+            valid_fraction=est.valid_fraction,
+            timings_ms={
+                "extract_query_ms": (t1 - t0) * 1e3,
+                "lm_ms": (t2 - t1) * 1e3,
+                "targets_ms": (t3 - t2) * 1e3,
+            },
+            T_ref=ref.T_ref,
+            **lifted,
+        )
+
+    def _lift_targets(
+        self, frame: Frame, T_cw: np.ndarray, ref: _Reference, accepted: bool
+    ) -> dict[str, Any]:
+        """Target pixels lifted with the rendered surface at the estimated pose (none from a rejected pose)."""
+        uv = np.asarray(frame.targets, dtype=np.float64).reshape(-1, 2)
+        h, w = frame.image.shape[:2]
+        sx, sy = self.camera.width / w, self.camera.height / h
+        uv_work = np.stack([(uv[:, 0] + 0.5) * sx - 0.5, (uv[:, 1] + 0.5) * sy - 0.5], -1)
+        if accepted:
+            enu, status = lift_pixels(uv_work, self.camera, T_cw, ref.depth, ref.T_ref)
+            reasons = [STATUS_REASONS[int(s)] for s in status]
+        else:
+            enu = np.full((len(uv), 3), np.nan)
+            reasons = ["pose of this frame rejected"] * len(uv)
+        return dict(target_ids=frame.target_ids, target_uv=uv, targets_enu=enu, target_reasons=reasons)

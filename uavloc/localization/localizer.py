@@ -1,0 +1,178 @@
+"""One frame of PiLoT localisation in the runtime: anchors from the reference render, JNGO from hypotheses.
+
+Mirrors ``models.pilot.PiLoT.localize_pyramids`` in numpy (tests hold them to the same pose).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from uavloc.errors import InputError
+from uavloc.geometry import PinholeCamera
+from uavloc.localization.extractor import Pyramid
+from uavloc.localization.jngo import JNGO, LevelMaps, sample_maps
+from uavloc.localization.sampling import (
+    gradient_magnitude,
+    recenter_pose,
+    rotation_aware_hypotheses,
+    sample_anchors,
+    uncenter_pose,
+)
+
+
+def level_intrinsics(camera: PinholeCamera, stride: int) -> np.ndarray:
+    """(fx, fy, cx, cy) of the 1/stride feature map under the pixel-centre convention."""
+    s = 1.0 / stride
+    return np.array([camera.fx * s, camera.fy * s, (camera.cx + 0.5) * s - 0.5, (camera.cy + 0.5) * s - 0.5])
+
+
+@dataclass
+class LocalizerConfig:
+    """Every number of the per-frame solve; ``from_model`` starts from what the exporter recorded."""
+
+    n_anchors: int = 500
+    iterations: tuple[int, ...] = (2, 3, 4)
+    robust: str = "huber"
+    robust_scale: float = 0.2
+    robust_alpha: float = 0.0
+    damping: tuple[float, ...] = (1e-3,) * 6
+    keep_top_k: int = 4
+    min_valid_fraction: float = 0.1
+    use_confidence: bool = True
+    texture_weighted_anchors: bool = True
+    # Hypotheses while tracking (around the motion prediction) ...
+    yaw_offsets_deg: tuple[float, ...] = (0, -3, 3, -6, 6, -9, 9)
+    pitch_offsets_deg: tuple[float, ...] = (0, -3, 3)
+    translation_offsets_m: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),)
+    # ... and after a rejection or at a cold start: a wider yaw x translation grid.
+    cold_yaw_offsets_deg: tuple[float, ...] = (0, -4, 4, -8, 8, -12, 12)
+    cold_pitch_offsets_deg: tuple[float, ...] = (0, -4, 4)
+    cold_translation_m: float = 10.0
+    # Acceptance: final cost at most this (mean robust cost of unit-feature residuals) and at least
+    # this fraction of anchors projecting into the query.
+    max_cost: float = 0.42
+    min_accept_fraction: float = 0.5
+    seed: int = 0
+
+    @classmethod
+    def from_model(cls, preprocessing: dict[str, Any], **overrides: Any) -> LocalizerConfig:
+        known = {f.name for f in fields(cls)}
+        bad = sorted(set(overrides) - known)
+        if bad:
+            raise InputError(f"unknown localizer setting(s) {bad}; known: {sorted(known)}")
+        values: dict[str, Any] = {}
+        mapping = {"lm_iterations": "iterations"}
+        for key, value in preprocessing.items():
+            name = mapping.get(key, key)
+            if name in known:
+                values[name] = value
+        values.update(overrides)
+        for name in ("iterations", "damping", "yaw_offsets_deg", "pitch_offsets_deg"):
+            if name in values:
+                values[name] = tuple(float(v) if name != "iterations" else int(v) for v in values[name])
+        if "translation_offsets_m" in values:
+            values["translation_offsets_m"] = tuple(
+                tuple(float(x) for x in t) for t in values["translation_offsets_m"]
+            )
+        return cls(**values)
+
+    def hypotheses(self, T_prior: np.ndarray, wide: bool) -> np.ndarray:
+        if not wide:
+            return rotation_aware_hypotheses(
+                T_prior, self.yaw_offsets_deg, self.pitch_offsets_deg, self.translation_offsets_m
+            )
+        d = self.cold_translation_m
+        shifts = [(0.0, 0.0, 0.0)] + ([(d, 0, 0), (-d, 0, 0), (0, d, 0), (0, -d, 0)] if d > 0 else [])
+        return rotation_aware_hypotheses(
+            T_prior, self.cold_yaw_offsets_deg, self.cold_pitch_offsets_deg, shifts
+        )
+
+
+@dataclass
+class FrameEstimate:
+    """The localiser's answer for one frame (``T_cw`` in the map's ENU frame)."""
+
+    T_cw: np.ndarray
+    cost: float
+    valid_fraction: float
+    accepted: bool
+    reason: str = ""
+    n_anchors: int = 0
+    n_hypotheses: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class FrameLocalizer:
+    """Align a query feature pyramid to a reference render's pyramid, starting around ``T_prior``."""
+
+    def __init__(self, config: LocalizerConfig, strides: Sequence[int] = (4, 2, 1)):
+        self.config = config
+        self.strides = tuple(int(s) for s in strides)
+        self.lm = JNGO(
+            iterations=config.iterations,
+            robust=config.robust,
+            robust_scale=config.robust_scale,
+            robust_alpha=config.robust_alpha,
+            damping=config.damping,
+            keep_top_k=config.keep_top_k,
+            min_valid_fraction=config.min_valid_fraction,
+            use_confidence=config.use_confidence,
+        )
+        self.rng = np.random.default_rng(config.seed)
+
+    def localize(
+        self,
+        query: Pyramid,
+        reference: Pyramid,
+        ref_image: np.ndarray,
+        ref_depth: np.ndarray,
+        camera: PinholeCamera,
+        T_ref: np.ndarray,
+        T_prior: np.ndarray,
+        wide: bool = False,
+    ) -> FrameEstimate:
+        """Pose of the query; ``wide`` searches the cold-start grid (after a loss or at the first frame)."""
+        cfg = self.config
+        if len(query) != len(self.strides) or len(reference) != len(self.strides):
+            raise InputError(
+                f"pyramids need {len(self.strides)} levels, got {len(query)} and {len(reference)}"
+            )
+        weights = gradient_magnitude(ref_image) if cfg.texture_weighted_anchors else None
+        anchors_w, _ = sample_anchors(ref_depth, camera.K, T_ref, cfg.n_anchors, self.rng, weights)
+        if len(anchors_w) == 0:
+            return FrameEstimate(
+                T_prior, float("inf"), 0.0, False, "reference render has no depth (off the map?)"
+            )
+        origin = anchors_w.mean(0)
+        anchors = anchors_w - origin
+        T_ref_c = recenter_pose(T_ref, origin)
+        T_init = recenter_pose(cfg.hypotheses(T_prior, wide), origin)
+        points_ref = anchors @ T_ref_c[:3, :3].T + T_ref_c[:3, 3]
+        inv_z = 1.0 / np.maximum(points_ref[:, 2], 1e-6)
+        levels = []
+        for (fq, cq), (fr, cr), stride in zip(query, reference, self.strides):
+            k = level_intrinsics(camera, stride)
+            uv = np.stack(
+                [k[0] * points_ref[:, 0] * inv_z + k[2], k[1] * points_ref[:, 1] * inv_z + k[3]], -1
+            )
+            maps = np.concatenate([fr, cr[..., None]], -1)
+            ref, _ = sample_maps(maps, uv.astype(np.float32))
+            levels.append(LevelMaps(fq, cq, ref[:, :-1], ref[:, -1], k))
+        result = self.lm.run(levels, anchors.astype(np.float32), T_init)
+        T_cw = uncenter_pose(result.T_cw, origin)
+        reason = ""
+        if not np.isfinite(result.cost):
+            reason = "too few anchors project into the query"
+        elif result.valid_fraction < cfg.min_accept_fraction:
+            reason = f"only {result.valid_fraction:.0%} of anchors inside the query"
+        elif result.cost > cfg.max_cost:
+            reason = f"cost {result.cost:.3f} > max_cost {cfg.max_cost:g}"
+        if not np.all(np.isfinite(T_cw)):
+            T_cw, reason = T_prior, "non-finite pose from the optimiser"
+        return FrameEstimate(
+            T_cw, result.cost, result.valid_fraction, not reason, reason, len(anchors), len(T_init)
+        )
