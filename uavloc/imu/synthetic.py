@@ -64,8 +64,8 @@ class Trajectory:
         self.q = np.asarray(self.q, dtype=np.float64).reshape(n, 4)
         if self.v is not None:
             self.v = np.asarray(self.v, dtype=np.float64).reshape(n, 3)
-        if n < 4 or np.any(np.diff(self.t) <= 0):
-            raise InputError("a trajectory needs >= 4 poses with strictly increasing times")
+        if n < 1 or np.any(np.diff(self.t) <= 0):
+            raise InputError("a trajectory needs poses with strictly increasing times")
 
     @classmethod
     def from_groundtruth(cls, gt: GroundTruth, t0_ns: int | None = None) -> Trajectory:
@@ -74,8 +74,10 @@ class Trajectory:
 
     def resample(self, t: np.ndarray) -> Trajectory:
         """The trajectory at times ``t`` (cubic spline in position, C2 rotation spline in attitude)."""
-        t = np.asarray(t, dtype=np.float64)
-        if t[0] < self.t[0] - 1e-9 or t[-1] > self.t[-1] + 1e-9:
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        if len(self.t) < 4:
+            raise InputError(f"resampling needs >= 4 trajectory poses, got {len(self.t)}")
+        if t.min() < self.t[0] - 1e-9 or t.max() > self.t[-1] + 1e-9:
             raise InputError(
                 f"times [{t[0]:.3f}, {t[-1]:.3f}] s leave the trajectory [{self.t[0]:.3f}, {self.t[-1]:.3f}] s"
             )

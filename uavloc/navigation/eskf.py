@@ -26,6 +26,8 @@ from scipy.stats import chi2
 
 from uavloc.errors import InputError
 from uavloc.geometry import matrix_to_quat, quat_to_matrix, skew, so3_exp, so3_log
+from uavloc.geometry.rotations import _sinc_coeffs
+from uavloc.geometry.se3 import _c_coeff
 from uavloc.imu.strapdown import GRAVITY_W
 
 __all__ = [
@@ -184,7 +186,7 @@ class ErrorStateEKF:
         F[V_IDX, TH_IDX] = -Rax * dt
         F[V_IDX, BA_IDX] = -s.R * dt
         F[TH_IDX, TH_IDX] = dR.T
-        F[TH_IDX, BG_IDX] = -np.eye(3) * dt
+        F[TH_IDX, BG_IDX] = -_right_jacobian(w * dt) * dt
         n = self.noise
         k = n.inflation**2 * dt
         q = np.concatenate(
@@ -328,6 +330,14 @@ class ErrorStateEKF:
             idx += list(range(6, 9))
         P = s.P[np.ix_(idx, idx)]
         return float(e @ np.linalg.solve(P, e))
+
+
+def _right_jacobian(phi: np.ndarray) -> np.ndarray:
+    """SO(3) right Jacobian ``Jr(phi) = I - B [phi]x + C [phi]x^2`` (exact ``d Exp(phi + d) / d d``)."""
+    theta2 = np.array(float(phi @ phi))
+    _, b = _sinc_coeffs(theta2)
+    k = skew(phi)
+    return np.eye(3) - float(b) * k + float(_c_coeff(theta2)) * (k @ k)
 
 
 def _cov(cov: np.ndarray, n: int) -> np.ndarray:

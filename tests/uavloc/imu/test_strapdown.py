@@ -8,7 +8,14 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from uavloc.geometry import quat_to_matrix
-from uavloc.imu import ImuCalibration, ImuData, ImuNoise, estimate_static_bias, integrate_strapdown, synthesize_imu
+from uavloc.imu import (
+    ImuCalibration,
+    ImuData,
+    ImuNoise,
+    estimate_static_bias,
+    integrate_strapdown,
+    synthesize_imu,
+)
 from uavloc.imu.euroc import read_euroc_groundtruth, read_euroc_imu
 from uavloc.imu.synthetic import Trajectory, figure_eight_flight
 
@@ -25,7 +32,9 @@ def test_constant_rate_and_acceleration_closed_form():
     np.testing.assert_allclose(s.p, 0, atol=1e-9)  # gravity exactly cancelled
     accel2 = accel.copy()
     accel2[:, 0] = 0.5  # constant world acceleration (no rotation)
-    s = integrate_strapdown(t, np.zeros((n, 3)), accel2, np.zeros(3), np.array([1.0, 0, 0]), np.array([1.0, 0, 0, 0]))
+    s = integrate_strapdown(
+        t, np.zeros((n, 3)), accel2, np.zeros(3), np.array([1.0, 0, 0]), np.array([1.0, 0, 0, 0])
+    )
     np.testing.assert_allclose(s.p[:, 0], t + 0.25 * t**2, atol=1e-9)
 
 
@@ -33,7 +42,9 @@ def test_attitude_chain_matches_scipy():
     rng = np.random.default_rng(0)
     n, dt = 500, 0.005
     gyro = rng.normal(0, 1.0, (n, 3))
-    s = integrate_strapdown(np.arange(n) * dt, gyro, np.zeros((n, 3)), np.zeros(3), np.zeros(3), np.array([1.0, 0, 0, 0]))
+    s = integrate_strapdown(
+        np.arange(n) * dt, gyro, np.zeros((n, 3)), np.zeros(3), np.zeros(3), np.array([1.0, 0, 0, 0])
+    )
     R = Rotation.identity()
     for k in range(n - 1):
         R = R * Rotation.from_rotvec(gyro[k] * dt)
@@ -61,7 +72,9 @@ def test_noise_statistics_follow_the_densities():
     steps = np.diff(b["accel"], axis=0)
     assert steps.std() == pytest.approx(1e-3 * np.sqrt(0.005), rel=0.03)
     assert b["gyro"][0, 0] == pytest.approx(0.01)
-    bg, ba, R_ws = estimate_static_bias(ImuData(imu.t_ns, imu.gyro - b["gyro"] + [0.01, 0, 0], imu.accel - b["accel"]), 20.0)
+    bg, ba, R_ws = estimate_static_bias(
+        ImuData(imu.t_ns, imu.gyro - b["gyro"] + [0.01, 0, 0], imu.accel - b["accel"]), 20.0
+    )
     assert bg == pytest.approx([0.01, 0, 0], abs=1e-3) and np.allclose(R_ws, np.eye(3), atol=2e-3)
 
 
@@ -78,7 +91,9 @@ def test_real_euroc_dead_reckoning_short_horizon(shared_data):
     mav0 = shared_data / "euroc_v102" / "mav0"
     gt = read_euroc_groundtruth(mav0)
     imu = read_euroc_imu(mav0).slice_time(gt.t_ns[0], gt.t_ns[0] + int(2.0e9) + 1)
-    s = integrate_strapdown(imu.seconds(gt.t_ns[0]), imu.gyro, imu.accel, gt.p[0], gt.v[0], gt.q[0], gt.bg[0], gt.ba[0])
+    s = integrate_strapdown(
+        imu.seconds(gt.t_ns[0]), imu.gyro, imu.accel, gt.p[0], gt.v[0], gt.q[0], gt.bg[0], gt.ba[0]
+    )
     j = np.searchsorted(gt.t_ns, imu.t_ns[-1])
     assert gt.t_ns[j] == imu.t_ns[-1]
     err = np.linalg.norm(s.p[-1] - gt.p[j])
