@@ -214,3 +214,22 @@ def test_pilot_train_eval_with_baselines_and_export(tmp_path, tiny_world_root):
     outputs = model.run(image=np.random.default_rng(0).random((1, 3, 64, 80), dtype=np.float32))
     assert outputs["features2"].shape == (1, 32, 64, 80) and outputs["features0"].shape == (1, 32, 16, 20)
     assert model.metadata.preprocessing["lm_iterations"] == [2, 3, 4]
+    # The runtime flies the exported model over a held-out sequence, as `uavloc localize` does.
+    from uavloc.sequence import Sequence, find_sequences
+
+    onnx = tmp_path / "export" / "pilot_synth" / "pilot_synth.onnx"
+    seq = [s for s in find_sequences(tiny_world_root) if "iowa_grid" in s.name][0]
+    flown = run_module(
+        "uavloc", "localize", "--model", str(onnx), "--sequence", str(seq), "--out", str(tmp_path / "fly")
+    )
+    assert flown.returncode == 0, flown.stderr[-3000:]
+    assert "| sequence | frames |" in flown.stdout
+    written = Sequence.open(seq)
+    names = [line.split()[0] for line in (tmp_path / "fly" / "poses.txt").read_text().splitlines()]
+    assert names == written.names
+    summary = json.loads((tmp_path / "fly" / "summary.json").read_text())
+    assert summary["frames"] == len(written) and "median_translation_m" in summary
+    assert len((tmp_path / "fly" / "frames.csv").read_text().splitlines()) == len(written) + 1
+    wrong = run_module("uavloc", "localize", "--model", str(tmp_path / "missing.onnx"), "--sequence", str(seq),
+                       "--out", str(tmp_path / "x"))  # fmt: skip
+    assert wrong.returncode == 2 and wrong.stderr.count("\n") == 1 and "missing.onnx" in wrong.stderr
