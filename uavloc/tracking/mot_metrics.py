@@ -2,6 +2,10 @@
 (TrackEval's reference implementation). Both are imported lazily: they are evaluation-only
 dependencies (``pip install motmetrics trackeval``).
 
+TrackEval's PyPI package hard-requires the GUI ``opencv-python`` (which would clash with the
+headless OpenCV the runtime uses), so it is not a declared dependency: install it with
+``pip install --no-deps trackeval``; without it the HOTA keys are left out and ``hota=True`` raises.
+
 Inputs are MOT-style arrays: ``frame, id, x1, y1, x2, y2`` rows for ground truth and tracker output.
 Matching uses IoU >= 0.5 for CLEAR/Identity, HOTA integrates over its alpha thresholds 0.05..0.95.
 """
@@ -13,7 +17,7 @@ import numpy as np
 from uavloc.errors import UavlocError
 from uavloc.tracking.matching import iou_matrix
 
-__all__ = ["mot_metrics", "mot_metrics_many"]
+__all__ = ["mot_metrics", "mot_metrics_many", "hota_available"]
 
 
 def _need(name: str):
@@ -22,7 +26,12 @@ def _need(name: str):
     try:
         return importlib.import_module(name)
     except ImportError as exc:  # pragma: no cover - exercised only where the package is missing
-        raise UavlocError(f"{name} is needed for MOTA/IDF1/HOTA; install it: pip install {name}") from exc
+        hint = (
+            "pip install --no-deps trackeval tabulate"
+            if name.startswith("trackeval")
+            else f"pip install {name}"
+        )
+        raise UavlocError(f"{name} is needed for MOTA/IDF1/HOTA; install it: {hint}") from exc
 
 
 def _by_frame(rows: np.ndarray, frames: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -61,30 +70,43 @@ def _accumulate(gt: np.ndarray, pred: np.ndarray, iou_threshold: float):
 _CLEAR = ["mota", "motp", "idf1", "num_switches", "recall", "precision"]
 
 
-def mot_metrics(gt: np.ndarray, pred: np.ndarray, iou_threshold: float = 0.5) -> dict[str, float]:
+def hota_available() -> bool:
+    """True when TrackEval can be imported (HOTA is then computed)."""
+    import importlib.util
+
+    return importlib.util.find_spec("trackeval") is not None
+
+
+def mot_metrics(
+    gt: np.ndarray, pred: np.ndarray, iou_threshold: float = 0.5, hota: bool | None = None
+) -> dict[str, float]:
     """MOTA, MOTP (1 - mean IoU of matches), IDF1, ID switches, recall, precision and HOTA/DetA/AssA
-    (means over HOTA's alphas) of one sequence."""
-    return mot_metrics_many([(gt, pred)], iou_threshold)
+    (means over HOTA's alphas) of one sequence. ``hota=None``: HOTA when TrackEval is installed."""
+    return mot_metrics_many([(gt, pred)], iou_threshold, hota)
 
 
 def mot_metrics_many(
-    pairs: list[tuple[np.ndarray, np.ndarray]], iou_threshold: float = 0.5
+    pairs: list[tuple[np.ndarray, np.ndarray]], iou_threshold: float = 0.5, hota: bool | None = None
 ) -> dict[str, float]:
     """The same metrics over several sequences, pooled as the libraries pool them (motmetrics'
     overall row, TrackEval's ``combine_sequences``)."""
     mm = _need("motmetrics")
-    hota_mod = _need("trackeval.metrics.hota")
+    if hota is None:
+        hota = hota_available()
+    metric = _need("trackeval.metrics.hota").HOTA() if hota else None
     accs, hotas = [], {}
-    metric = hota_mod.HOTA()
     for k, (gt, pred) in enumerate(pairs):
         acc, data = _accumulate(gt, pred, iou_threshold)
         accs.append(acc)
-        hotas[str(k)] = metric.eval_sequence(data)
+        if metric is not None:
+            hotas[str(k)] = metric.eval_sequence(data)
     mh = mm.metrics.create()
     names = [str(k) for k in range(len(accs))]
     summary = mh.compute_many(accs, metrics=_CLEAR, names=names, generate_overall=len(accs) > 1)
     row = summary.iloc[-1]
     out = {k: float(row[k]) for k in _CLEAR}
+    if metric is None:
+        return out
     res = hotas["0"] if len(hotas) == 1 else metric.combine_sequences(hotas)
     out.update(
         HOTA=float(np.mean(res["HOTA"])), DetA=float(np.mean(res["DetA"])), AssA=float(np.mean(res["AssA"]))

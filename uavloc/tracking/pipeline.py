@@ -141,14 +141,14 @@ class StereoTrackingPipeline:
                 futures = self._detect_all(pool, nxt[1])
             k = 0
             while nxt is not None:
-                ts, cap_k = nxt[0], captured
+                ts, cap_k, images_k = nxt[0], captured, nxt[1]
                 dets = [f.result() for f in futures]
                 # overlap: start detecting frame k+1 before tracking/commanding frame k
                 nxt = next(it, None)
                 if nxt is not None:
                     captured = time.perf_counter()
                     futures = self._detect_all(pool, nxt[1])
-                results.append(self._process(k, ts, cap_k, dets, sent))
+                results.append(self._process(k, ts, cap_k, dets, sent, images_k))
                 k += 1
         sent.put(None)
         th.join()
@@ -162,11 +162,17 @@ class StereoTrackingPipeline:
             self.log.append({"frame": r.index, "t": r.timestamp_s, **r.latency_ms})
         return results
 
-    def _process(self, k: int, ts: float, captured: float, dets: list, sent: queue.Queue) -> FrameResult:
+    def _process(
+        self, k: int, ts: float, captured: float, dets: list, sent: queue.Queue, images
+    ) -> FrameResult:
         lat = {"detect_ms": [round(d[1], 3) for d in dets], "_captured": captured}
         lat["detect_max_ms"] = max(lat["detect_ms"])
         t0 = time.perf_counter()
-        outs = [tr.update(*d[0]) for tr, d in zip(self.trackers, dets)]
+        # real frames (arrays) also feed BoT-SORT's camera-motion compensation; frame numbers do not
+        outs = [
+            tr.update(*d[0], image=im if isinstance(im, np.ndarray) and im.ndim >= 2 else None)
+            for tr, d, im in zip(self.trackers, dets, images)
+        ]
         t1 = time.perf_counter()
         # box centres in the project's pixel convention (first pixel centre = 0)
         uvs = [0.5 * (o.boxes[:, :2] + o.boxes[:, 2:]) - 0.5 for o in outs]

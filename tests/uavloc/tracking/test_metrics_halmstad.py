@@ -42,8 +42,19 @@ def test_mot_metrics_known_values():
     assert m["mota"] == pytest.approx(1 - (1 + 1) / 10)
     assert m["idf1"] == pytest.approx(2 * 5 / (10 + 9))  # best id covers frames 6-10 (5 of them)
     perfect = mot_metrics(gt, gt)
-    assert perfect["HOTA"] == pytest.approx(1.0) and perfect["mota"] == pytest.approx(1.0)
-    assert 0.0 < m["HOTA"] < 1.0
+    assert perfect["mota"] == pytest.approx(1.0) and perfect["idf1"] == pytest.approx(1.0)
+
+
+def test_hota_by_trackeval_known_values():
+    pytest.importorskip("trackeval", reason="HOTA needs `pip install --no-deps trackeval` (see mot_metrics)")
+    gt = np.array([[f, 1, 0, 0, 10, 10] for f in range(1, 11)], float)
+    pred = gt.copy()
+    pred[5:, 1] = 2
+    m = mot_metrics(gt, pred, hota=True)
+    # every detection matches at IoU 1: DetA = 1; AssA = 5/10 for both halves -> HOTA = sqrt(0.5)
+    assert m["DetA"] == pytest.approx(1.0) and m["AssA"] == pytest.approx(0.5)
+    assert m["HOTA"] == pytest.approx(np.sqrt(0.5))
+    assert mot_metrics(gt, gt, hota=True)["HOTA"] == pytest.approx(1.0)
 
 
 def test_halmstad_clip_tracks_with_degraded_detections(shared_data, tmp_path):
