@@ -136,6 +136,7 @@ class MaskRCNNLite(nn.Module):
         trainable_backbone_layers: int = 6,
         min_size: int = 480,
         max_size: int = 640,
+        min_size_train: Sequence[int] | None = None,
         anchor_sizes: Sequence[int] = (32, 64, 128, 256, 512),
         aspect_ratios: Sequence[float] = (0.5, 1.0, 2.0),
         rpn_pre_nms_top_n_train: int = 1000,
@@ -195,7 +196,9 @@ class MaskRCNNLite(nn.Module):
         self.detector = MaskRCNN(
             body,
             num_classes=None,
-            min_size=int(min_size),
+            # torchvision picks one of these per training image and the last in eval: multi-scale
+            # training (the random resize of the thesis's recipe) with ``min_size`` at test time.
+            min_size=tuple(int(m) for m in (min_size_train or ())) + (int(min_size),),
             max_size=int(max_size),
             image_mean=list(image_mean),
             image_std=list(image_std),

@@ -1,0 +1,1 @@
+"""Instance segmentation data: COCO reader (polygons + RLE), pycocotools evaluation, DataModule."""
