@@ -110,7 +110,9 @@ class TaskAlignedAssigner(torch.nn.Module):
         align = align * mask_pos
         pos_align = align.amax(-1, keepdim=True)
         pos_overlap = (overlaps * mask_pos).amax(-1, keepdim=True)
-        norm = (align * pos_overlap / (pos_align + self.eps)).amax(1).unsqueeze(-1)  # [B,A,1]
+        # A tiny eps here (not 1e-9): for boxes of a few pixels IoU^6 at the start of training is ~1e-13,
+        # and a 1e-9 floor would scale their soft targets (and the box/DFL loss weights) to ~0.
+        norm = (align * pos_overlap / (pos_align + 1e-30)).amax(1).unsqueeze(-1)  # [B,A,1]
         return target_labels, target_bboxes, target_scores * norm, fg_mask, gt_idx
 
     def _candidates(self, points: torch.Tensor, strides: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:

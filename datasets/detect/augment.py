@@ -169,9 +169,9 @@ def target_mask(patch: np.ndarray, inner: tuple[int, int, int, int], threshold: 
     mask = np.zeros((h, w), np.float32)
     inside = diff[y0:y1, x0:x1] > threshold
     if inside.sum() < 2:
-        cv2.ellipse(
-            mask, ((x0 + x1) / 2, (y0 + y1) / 2), (max(x1 - x0, 1), max(y1 - y0, 1)), 0, 0, 360, 1.0, -1
-        )
+        centre = (int(round((x0 + x1) / 2)), int(round((y0 + y1) / 2)))
+        axes = (max(1, int(round((x1 - x0) / 2))), max(1, int(round((y1 - y0) / 2))))
+        cv2.ellipse(mask, centre, axes, 0, 0, 360, 1.0, -1)
     else:
         mask[y0:y1, x0:x1] = inside
         mask = cv2.dilate(mask, np.ones((3, 3), np.uint8))

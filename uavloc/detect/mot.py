@@ -111,7 +111,12 @@ class MotTable:
         """The detections of one frame (by its number in the file)."""
         m = self.frames == number
         xywh = self.boxes_xywh[m]
-        return Detections(np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]], 1), self.scores[m], self.classes[m], class_names)
+        return Detections(
+            np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]], 1),
+            self.scores[m],
+            self.classes[m],
+            class_names,
+        )
 
     def by_frame(self) -> dict[int, Detections]:
         return {int(f): self.frame(int(f)) for f in np.unique(self.frames)}
