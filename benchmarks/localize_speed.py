@@ -1,0 +1,70 @@
+"""End-to-end speed of the runtime tracker (dual-thread render | localise) with per-stage timings.
+
+    python benchmarks/localize_speed.py --model logs/export/<run>/<run>.onnx \
+        --sequence data/synth/synthcity6_test/sequences/<seq> [--widths 256 512] [--frames 40]
+
+Reports frames/s over the whole flight (the first, cold-start frame included) and the median
+per-stage times: render + reference features (render thread), query features + JNGO + target
+lifting (localisation thread), and how long the localiser waited for the renderer. The issue's
+goal on this CPU: >= 15 fps at 256 px and >= 5 fps at 512 px; the paper reports 25+ fps on a
+Jetson Orin (GPU). Accuracy of the same run is printed too (it depends on the model).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks._common import machine, print_table  # noqa: E402
+from uavloc.localization.extractor import FeatureExtractor  # noqa: E402
+from uavloc.localization.pipeline import localize_sequence  # noqa: E402
+
+STAGES = ("render_ms", "extract_ref_ms", "extract_query_ms", "lm_ms", "targets_ms", "wait_ms")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", required=True)
+    parser.add_argument("--sequence", required=True)
+    parser.add_argument("--widths", type=int, nargs="+", default=[256, 512])
+    parser.add_argument("--frames", type=int, default=40)
+    parser.add_argument("--threads", type=int, default=None, help="onnxruntime intra-op threads")
+    parser.add_argument("--n-anchors", type=int, default=None)
+    args = parser.parse_args()
+    extractor = FeatureExtractor(args.model, intra_op_threads=args.threads)
+    rows = []
+    for width in args.widths:
+        localizer = {} if args.n_anchors is None else {"n_anchors": args.n_anchors}
+        result = localize_sequence(
+            extractor, args.sequence, width=width, max_frames=args.frames, localizer=localizer, plots=False
+        )
+        m = result.metrics
+        t = m["median_timings_ms"]
+        rows.append([f"{result.camera.width}x{result.camera.height}", m["frames"], m["fps"],
+                     *[t.get(k, float("nan")) for k in STAGES], m.get("median_translation_m", float("nan")),
+                     m["completeness"]])  # fmt: skip
+    print_table(
+        f"Runtime tracker, dual thread ({machine()}); {Path(args.sequence).name}",
+        [
+            "image",
+            "frames",
+            "fps",
+            "render ms",
+            "ref features ms",
+            "query features ms",
+            "JNGO ms",
+            "targets ms",
+            "wait for render ms",
+            "median t err (m)",
+            "completeness",
+        ],  # fmt: skip
+        rows,
+    )
+
+
+if __name__ == "__main__":
+    main()
