@@ -33,7 +33,15 @@ def flight_metrics(result) -> dict[str, Any]:
     n = len(rows)
     accepted = np.array([r.accepted for r in rows], dtype=bool)
     timings = {}
-    for key in ("render_ms", "extract_ref_ms", "extract_query_ms", "lm_ms", "targets_ms", "wait_ms"):
+    for key in (
+        "render_ms",
+        "extract_ref_ms",
+        "extract_query_ms",
+        "lm_ms",
+        "targets_ms",
+        "wait_ms",
+        "latency_ms",
+    ):
         values = [r.timings_ms[key] for r in rows if key in r.timings_ms]
         if values:
             timings[key] = float(np.median(values))

@@ -200,7 +200,12 @@ class FlightTracker:
                     raise RuntimeError(f"reference {ref.index} arrived for frame {frame.index}")
                 wait_ms = (time.perf_counter() - t_wait) * 1e3
                 row = self._localize(frame, ref, motion, T_init, rejects > 0 or frame.index == 0)
-                row.timings_ms.update(wait_ms=wait_ms, render_ms=ref.render_ms, extract_ref_ms=ref.extract_ms)
+                row.timings_ms.update(
+                    wait_ms=wait_ms,
+                    render_ms=ref.render_ms,
+                    extract_ref_ms=ref.extract_ms,
+                    latency_ms=(time.perf_counter() - t_wait) * 1e3,  # frame handed in -> pose out
+                )
                 if row.accepted:
                     motion.update(frame.timestamp, row.T_cw)
                     rejects = 0

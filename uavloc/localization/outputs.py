@@ -15,7 +15,7 @@ from uavloc.metrics.pose import pose_errors
 from uavloc.sequence.poses import pose_line
 
 FRAME_COLUMNS = ["name", "timestamp", "accepted", "reason", "cost", "valid_fraction", "wide_search",
-                 "render_ms", "extract_ref_ms", "extract_query_ms", "lm_ms", "targets_ms", "wait_ms"]  # fmt: skip
+                 "render_ms", "extract_ref_ms", "extract_query_ms", "lm_ms", "targets_ms", "wait_ms", "latency_ms"]  # fmt: skip
 
 
 def trajectory_lines(result) -> str:
