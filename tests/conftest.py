@@ -142,3 +142,36 @@ def tiny_landing_root(tmp_path_factory) -> Path:
         ir_every=3, log=None,
     )  # fmt: skip
     return root
+
+
+# A YOLO detector and detection data small enough for one CPU step in about a second.
+TINY_DETECT = [
+    "data.image_size=64",
+    "model.net.width_multiple=0.125",
+    "model.net.p2=false",
+    "data.batch_size=4",
+    "data.eval_batch_size=4",
+    "data.num_workers=0",
+    "trainer.log_every_n_steps=1",
+    "callbacks.progress_bar=null",
+]
+
+
+@pytest.fixture(scope="session")
+def tiny_detect_synth_root(tmp_path_factory) -> Path:
+    """Twelve 2-frame 96x80 synthetic aerial-target sequences (sky only), YOLO + COCO."""
+    from datasets.synth.aerial_targets import AerialTargetsConfig, write_aerial_targets
+
+    root = tmp_path_factory.mktemp("aerial") / "tiny"
+    config = AerialTargetsConfig(sequences=12, frames_per_sequence=2, width=96, height=80, terrain_frames=0, size_px=(4, 20))
+    return write_aerial_targets(root, config)
+
+
+@pytest.fixture(scope="session")
+def tiny_halmstad_root(tmp_path_factory, shared_data) -> Path:
+    """Three IR clips per class of the real Halmstad set, two frames each, converted to YOLO + COCO."""
+    from datasets.detect.halmstad import HalmstadJob, convert_halmstad
+
+    root = tmp_path_factory.mktemp("halmstad") / "IR"
+    job = HalmstadJob(str(shared_data / "halmstad"), str(root), modality="IR", frame_step=40, max_frames_per_clip=2, max_clips_per_class=3)
+    return convert_halmstad(job)

@@ -24,6 +24,12 @@ def _extra_args(experiment: str, request) -> list[str]:
 
         net = TINY_POSENET if experiment.startswith("posenet") else TINY_LANDNET
         return [*TINY_LANDING, *net, f"data.root={request.getfixturevalue('tiny_landing_root')}"]
+    if experiment.startswith("detect"):
+        from tests.conftest import TINY_DETECT
+    if experiment.startswith("detect_halmstad"):
+        return [*TINY_DETECT, f"data.root={request.getfixturevalue('tiny_halmstad_root')}"]
+    if experiment.startswith("detect"):
+        return [*TINY_DETECT, f"data.root={request.getfixturevalue('tiny_detect_synth_root')}"]
     raise AssertionError(f"add test arguments for the new experiment {experiment}")
 
 
