@@ -16,6 +16,7 @@ import numpy as np
 
 from uavloc.errors import InputError
 from uavloc.geometry.se3 import se3_exp
+from uavloc.localization.kernels import HAVE_NUMBA, residual_sums_fused
 
 ROBUST_LOSSES = ("l2", "huber", "cauchy", "barron")
 
@@ -79,6 +80,7 @@ class LevelMaps:
     ref_features: np.ndarray  # [N,C]
     ref_confidence: np.ndarray  # [N]
     intrinsics: np.ndarray  # (fx, fy, cx, cy) at this level
+    fused: bool = True  # float32 maps: the numba kernel when numba is installed; else the numpy path
     rows: np.ndarray = field(init=False, repr=False)  # [H*W,C] contiguous feature rows
     confidence_flat: np.ndarray = field(init=False, repr=False)  # [H*W]
 
@@ -86,6 +88,7 @@ class LevelMaps:
         height, width, C = self.features.shape
         self.rows = np.ascontiguousarray(self.features).reshape(height * width, C)
         self.confidence_flat = np.ascontiguousarray(self.confidence, dtype=self.rows.dtype).reshape(-1)
+        self.ref_rows = np.ascontiguousarray(self.ref_features, dtype=self.rows.dtype)
 
     def residual_sums(self, uv: np.ndarray, with_gradients: bool) -> dict[str, np.ndarray]:
         """Per-point sums over channels of the residual ``f_q(uv) - f_ref`` and its image gradients.
@@ -97,6 +100,10 @@ class LevelMaps:
         """
         M, N = uv.shape[:2]
         height, width, C = self.features.shape
+        if self.fused and HAVE_NUMBA and self.rows.dtype == np.float32:
+            return residual_sums_fused(
+                self.rows, self.confidence_flat, self.ref_rows, uv, height, width, with_gradients
+            )
         index, a, b, inside = bilinear_corners(height, width, uv.reshape(-1, 2))
         a, b = a.astype(self.rows.dtype), b.astype(self.rows.dtype)
         f00, f10, f01, f11 = np.take(self.rows, index.reshape(-1), axis=0).reshape(4, M * N, C)
