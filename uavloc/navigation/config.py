@@ -48,6 +48,24 @@ class NavigationConfig:
     pose_sigma_floor_deg: float = 1.0
     use_pnp: bool = True
     max_centroid_sigma: float = 3.0  # match gate grows to this many sigma of the predicted position
+    # "nn": align each matched local segment to its map segment's points (translation-only nearest-
+    # neighbour fit) so partial views do not shift the centroid; "none": raw centroids (the thesis).
+    centroid_refinement: str = "nn"
+    refine_iterations: int = 4
+    refine_max_nn_m: float = 0.25
+    refine_min_points: int = 10
+    refine_max_points: int = 150  # local points used per segment fit (evenly strided subsample)
+    # 2D point of PnP: "projected_centroid" (the observed centroid, consistent with the refined 3D
+    # point) or "mask_centre" (the thesis: mask centre against the map centroid)
+    pnp_image_point: str = "projected_centroid"
+
+    def __post_init__(self) -> None:
+        if self.centroid_refinement not in ("nn", "none"):
+            raise ConfigError(f"centroid_refinement={self.centroid_refinement!r}: choose 'nn' or 'none'")
+        if self.pnp_image_point not in ("projected_centroid", "mask_centre"):
+            raise ConfigError(
+                f"pnp_image_point={self.pnp_image_point!r}: choose 'projected_centroid' or 'mask_centre'"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

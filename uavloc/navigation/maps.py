@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from uavloc.errors import DataError, InputError
+from uavloc.geometry import transform_points
 from uavloc.io_atomic import atomic_write
 from uavloc.segments.segmappy_io import flatten_segments
 
@@ -189,7 +190,7 @@ def local_map(frame: FrameSegments, T_wc: np.ndarray) -> LocalMap:
             "the frame's segments have no descriptors; describe them before building the local map"
         )
     c = frame.centroids()
-    return LocalMap(frame, T_wc, c, c @ T_wc[:3, :3].T + T_wc[:3, 3], frame.descriptors)
+    return LocalMap(frame, T_wc, c, transform_points(T_wc, c), frame.descriptors)
 
 
 def build_global_map(
@@ -221,8 +222,7 @@ def build_global_map(
             )
         if frame.descriptors is None:
             raise InputError(f"mapping frame {f} has no descriptors; describe its segments first")
-        R, t = frame.T_wc[:3, :3], frame.T_wc[:3, 3]
-        world = frame.points @ R.T + t
+        world = transform_points(frame.T_wc, frame.points)
         for s in range(len(frame)):
             pts = world[frame.offsets[s] : frame.offsets[s + 1]]
             c = pts.mean(0)

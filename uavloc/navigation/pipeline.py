@@ -12,15 +12,16 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from uavloc.errors import InputError
-from uavloc.geometry import PinholeCamera, invert, matrix_to_quat
+from uavloc.geometry import PinholeCamera, invert, matrix_to_quat, transform_points
 from uavloc.imu.euroc import ImuData
 
 from .config import NavigationConfig
 from .eskf import ErrorStateEKF
 from .fusion import DelayedFusion, LandmarkMeasurement, PoseMeasurement
-from .maps import FrameSegments, SegmentMap, local_map
+from .maps import FrameSegments, LocalMap, SegmentMap, local_map
 from .matching import MatchConfig, SegmentMatcher
 from .pnp import body_pose_covariance, solve_segment_pnp
 
@@ -54,6 +55,9 @@ class Navigator:
         )
         self.fusion = DelayedFusion(self.ekf, config.buffer_s)
         self.matcher = SegmentMatcher(global_map, config.match)
+        # one KD-tree over every map point, with the segment of each point, for the centroid fit
+        self._tree = cKDTree(global_map.points) if len(global_map.points) else None
+        self._point_segment = np.repeat(np.arange(len(global_map)), np.diff(global_map.offsets))
 
     def initialize(self, t: float, p: np.ndarray, v: np.ndarray, q: np.ndarray) -> None:
         c = self.config.init
@@ -93,9 +97,13 @@ class Navigator:
         if len(m) == 0:
             return row
         measurement = None
+        points_w = self._map_points(local, m)
         if cfg.use_pnp and len(m) >= cfg.pnp.min_matches:
-            sol = solve_segment_pnp(self.map.centroids[m.map], frame.centres_px[m.local], self.camera.K, cfg.pnp,
-                                    np.asarray(self.camera.dist))  # fmt: skip
+            if cfg.pnp_image_point == "mask_centre":
+                uv = frame.centres_px[m.local]
+            else:
+                uv = self.camera.project(local.centroids_c[m.local])[0]
+            sol = solve_segment_pnp(points_w, uv, self.camera.K, cfg.pnp, np.asarray(self.camera.dist))
             row.update(pnp_inliers=int(sol.inliers.sum()), pnp_rms_px=sol.rms_px)
             if sol.T_cw is not None:
                 p, R, cov = body_pose_covariance(sol.cov_delta, sol.T_cw, self.T_bc)
@@ -108,16 +116,62 @@ class Navigator:
                 row.update(kind="pose", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
         if measurement is None:  # fewer than 4 matches, or PnP failed: centroid (position) update
             lever_b = local.centroids_c[m.local] @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
-            measurement = LandmarkMeasurement(
-                frame.t, self.map.centroids[m.map], lever_b, cfg.landmark_sigma_m
-            )
-            p = np.mean(self.map.centroids[m.map] - lever_b @ pred.R.T, axis=0)
+            measurement = LandmarkMeasurement(frame.t, points_w, lever_b, cfg.landmark_sigma_m)
+            p = np.mean(points_w - lever_b @ pred.R.T, axis=0)
             row.update(kind="landmarks", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
         result = self.fusion.add_measurement(measurement)
         if result is not None:
             row.update(accepted=bool(result.accepted), mahalanobis2=result.mahalanobis2, gate=result.gate)
         row["_measurement"] = measurement
         return row
+
+    def _map_points(self, local: LocalMap, m) -> np.ndarray:
+        """World points the local centroids correspond to: the map centroids ("none"), or the local
+        centroids moved by a translation-only nearest-neighbour fit of each local segment to its map
+        segment's points ("nn"; starts at the predicted placement; all segments in one KD-tree query)."""
+        cfg = self.config
+        out = self.map.centroids[m.map].copy()
+        if cfg.centroid_refinement == "none" or len(m) == 0 or self._tree is None:
+            return out
+        segs = [local.frame.segment(int(i)) for i in m.local]
+        segs = [s[:: max(1, len(s) // cfg.refine_max_points)] for s in segs]
+        group = np.repeat(np.arange(len(segs)), [len(s) for s in segs])
+        pts = transform_points(local.T_wc, np.concatenate(segs))
+        target = m.map[group]
+        off = np.zeros((len(segs), 3))
+        fitted = np.zeros(len(segs), dtype=bool)
+        data, n_pts = self._tree.data, len(self._tree.data)
+        for it in range(cfg.refine_iterations):
+            bound = cfg.refine_max_nn_m * (4.0 if it == 0 else 1.0)
+            moved = pts + off[group]
+            d, nn = self._tree.query(moved, distance_upper_bound=bound)
+            ok = np.isfinite(d)
+            ok[ok] &= self._point_segment[nn[ok]] == target[ok]  # only the matched map segment counts
+            counts = np.bincount(group[ok], minlength=len(segs))
+            good = counts >= cfg.refine_min_points
+            if not good.any():
+                break
+            diff = data[np.minimum(nn[ok], n_pts - 1)] - moved[ok]
+            off[good] += _group_median(diff, group[ok], counts)[good]
+            fitted |= good
+        out[fitted] = local.centroids_w[m.local[fitted]] + off[fitted]
+        return out
+
+
+def _group_median(values: np.ndarray, group: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Per-group median [G, 3] of ``values`` [n, 3] (robust to the non-overlapping edge points)."""
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    lo = starts + np.maximum(counts - 1, 0) // 2
+    hi = starts + np.maximum(counts, 1) // 2
+    hi = np.where(counts > 0, np.minimum(hi, starts + counts - 1), lo)
+    out = np.zeros((len(counts), 3))
+    if len(values) == 0:
+        return out
+    for a in range(3):
+        v = values[np.lexsort((values[:, a], group)), a]
+        valid = counts > 0
+        out[valid, a] = 0.5 * (v[lo[valid]] + v[hi[valid]])
+    return out
 
 
 @dataclass
@@ -155,7 +209,8 @@ def run_navigation(
     order = sorted(range(len(frames)), key=lambda i: frames[i].t)
     arrivals = [frames[i].t + latency for i in order]
     n = len(t_imu)
-    p, v, q, ba, bg, sp = (np.empty((n, k)) for k in (3, 3, 4, 3, 3, 3))
+    p, v, ba, bg, sp = (np.empty((n, k)) for k in (3, 3, 3, 3, 3))
+    Rs = np.empty((n, 3, 3))
     rows: list[dict] = []
     j = 0
     import time
@@ -171,10 +226,10 @@ def run_navigation(
             j += 1
         navigator.add_imu(float(t_imu[i]), imu.gyro[i], imu.accel[i])
         s = navigator.ekf.state
-        p[i], v[i], q[i], ba[i], bg[i] = s.p, s.v, matrix_to_quat(s.R), s.ba, s.bg
+        p[i], v[i], Rs[i], ba[i], bg[i] = s.p, s.v, s.R, s.ba, s.bg
         sp[i] = np.sqrt(np.diag(s.P)[0:3])
     total = time.perf_counter() - start
-    res = NavigationResult(t_imu, p, v, q, ba, bg, sp, rows)
+    res = NavigationResult(t_imu, p, v, matrix_to_quat(Rs), ba, bg, sp, rows)
     res.finalise_diagnostics()
     res.stats = {
         "wall_s": total, "frame_s": frame_time, "imu_samples": n, "frames": len(rows),

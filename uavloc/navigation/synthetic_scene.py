@@ -18,12 +18,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavloc.geometry import R_BC_FORWARD, PinholeCamera, invert, make_pose
+from uavloc.geometry import R_BC_FORWARD, PinholeCamera, invert, make_pose, transform_points
 from uavloc.segments.eigen_features import eigen_features
 
 from .maps import FrameSegments
 
-__all__ = ["SceneObjects", "make_arena", "observe", "describe_frames", "orbit_poses", "T_BC_FORWARD"]
+__all__ = [
+    "SceneObjects",
+    "make_arena",
+    "observe",
+    "describe_frames",
+    "orbit_poses",
+    "T_BC_FORWARD",
+    "SyntheticFlight",
+    "make_synthetic_flight",
+]
 
 T_BC_FORWARD = make_pose(R_BC_FORWARD, np.zeros(3))
 
@@ -74,7 +83,7 @@ def make_arena(
     n_labels: int = 7,
     radius_m: tuple[float, float] = (4.5, 6.5),
     size_m: tuple[float, float] = (0.4, 1.4),
-    points_per_m2: float = 600.0,
+    points_per_m2: float = 300.0,
     code_dim: int = 16,
     seed: int = 0,
 ) -> SceneObjects:
@@ -122,7 +131,7 @@ def observe(
     """The segments of one frame seen from ``T_wc`` (vectorised over all surface points)."""
     rng = np.random.default_rng(0) if rng is None else rng
     T_cw = invert(T_wc)
-    X = scene.points @ T_cw[:3, :3].T + T_cw[:3, 3]
+    X = transform_points(T_cw, scene.points)  # einsum: no threaded BLAS for N x 3 points
     facing = np.einsum("ij,ij->i", scene.normals, T_wc[:3, 3] - scene.points) > 0
     z = X[:, 2]
     vis = facing & (z > depth_range_m[0]) & (z < depth_range_m[1])
@@ -192,3 +201,59 @@ def orbit_poses(
     out[:, :3, 0], out[:, :3, 1], out[:, :3, 2] = right, np.broadcast_to(down, fwd.shape), fwd
     out[:, :3, 3], out[:, 3, 3] = c, 1.0
     return out
+
+
+@dataclass
+class SyntheticFlight:
+    """Everything one synthetic run needs: global map (from a mapping orbit with true poses), the
+    query flight's 200 Hz IMU and truth, its 30 Hz frames, the camera and the camera mount."""
+
+    scene: SceneObjects
+    global_map: object
+    imu: object
+    t_imu: np.ndarray
+    truth: object
+    frames: list
+    camera: PinholeCamera
+    T_bc: np.ndarray
+    mapping_frames: list
+
+
+def make_synthetic_flight(
+    duration_s: float = 20.0,
+    frame_rate_hz: float = 30.0,
+    descriptor: str | Callable = "oracle",
+    seed: int = 0,
+    label_flip: float = 0.0,
+    imu_noise=None,
+    n_objects: int = 24,
+) -> SyntheticFlight:
+    """A figure-eight flight inside a ring of objects; the map comes from a separate orbit run."""
+    from uavloc.geometry import quat_to_matrix
+    from uavloc.imu.synthetic import EUROC_ADIS16448, figure_eight_flight, synthesize_imu
+
+    from .maps import build_global_map
+
+    camera = PinholeCamera(640, 480, 525.0, 525.0, 319.5, 239.5)
+    scene = make_arena(n_objects=n_objects, seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    tm = np.arange(0.0, 30.0, 0.5)
+    mapping = [observe(scene, T, camera, t, rng=rng) for t, T in zip(tm, orbit_poses(tm))]
+    describe_frames(mapping, scene, descriptor, seed=seed + 2)
+    gmap = build_global_map(
+        mapping, meta={"descriptor": descriptor if isinstance(descriptor, str) else "model"}
+    )
+    traj = figure_eight_flight(duration_s)
+    imu, truth, _ = synthesize_imu(
+        traj, noise=EUROC_ADIS16448 if imu_noise is None else imu_noise, seed=seed + 3
+    )
+    t_imu = imu.seconds()
+    tf = np.arange(0.1, t_imu[-1], 1.0 / frame_rate_hz)
+    tr = truth.resample(tf)
+    T_wb = np.zeros((len(tf), 4, 4))
+    T_wb[:, :3, :3], T_wb[:, :3, 3], T_wb[:, 3, 3] = quat_to_matrix(tr.q), tr.p, 1.0
+    frames = [
+        observe(scene, T @ T_BC_FORWARD, camera, t, rng=rng, label_flip=label_flip) for t, T in zip(tf, T_wb)
+    ]
+    describe_frames(frames, scene, descriptor, seed=seed + 4)
+    return SyntheticFlight(scene, gmap, imu, t_imu, truth, frames, camera, T_BC_FORWARD.copy(), mapping)

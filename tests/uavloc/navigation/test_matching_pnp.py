@@ -48,9 +48,15 @@ def test_matching_recovers_correspondences_one_to_one_and_drops_inconsistent():
     # a wrong match (descriptor of another map segment, placed far away) is removed by the geometry check
     bad = _frame_of(gmap, idx, T_wc, rng)
     bad.descriptors[0] = gmap.descriptors[11]
-    bad.points[bad.offsets[0] : bad.offsets[1]] += [2.0, 1.5, 0.0]  # 2.5 m off its map partner, within the gate
+    bad.points[bad.offsets[0] : bad.offsets[1]] += [
+        2.0,
+        1.5,
+        0.0,
+    ]  # 2.5 m off its map partner, within the gate
     gmap.centroids[11] = gmap.centroids[idx[0]]
-    m3 = SegmentMatcher(gmap, MatchConfig(max_centroid_m=4.0, w_centroid=0.0, w_label=0.0)).match(local_map(bad, T_pred))
+    m3 = SegmentMatcher(gmap, MatchConfig(max_centroid_m=4.0, w_centroid=0.0, w_label=0.0)).match(
+        local_map(bad, T_pred)
+    )
     assert 11 not in gmap.ids[m3.map] and len(m3) == len(idx) - 1
 
 
@@ -60,7 +66,9 @@ def test_label_and_centroid_terms_decide_between_equal_descriptors():
     gmap.labels[:] = [0, 1, 2, 3]
     gmap.centroids[:] = [[0, 0, 0], [0.3, 0, 0], [3, 0, 0], [0, 3, 0]]
     T_wc = np.eye(4)
-    f = FrameSegments.from_list(0.0, [np.zeros((5, 3)) + [0.32, 0, 0]], [0], [[0, 0]], descriptors=gmap.descriptors[:1])
+    f = FrameSegments.from_list(
+        0.0, [np.zeros((5, 3)) + [0.32, 0, 0]], [0], [[0, 0]], descriptors=gmap.descriptors[:1]
+    )
     by_centroid = SegmentMatcher(gmap, MatchConfig(w_label=0.0)).match(local_map(f, T_wc))
     by_label = SegmentMatcher(gmap, MatchConfig(w_label=5.0)).match(local_map(f, T_wc))
     assert gmap.ids[by_centroid.map].tolist() == [1] and gmap.ids[by_label.map].tolist() == [0]

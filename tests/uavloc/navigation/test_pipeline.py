@@ -1,0 +1,96 @@
+"""The whole loop on a synthetic segment arena with a synthetic 200 Hz IMU, and the CLI on files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from uavloc.cli import main
+from uavloc.imu.euroc import GroundTruth, write_euroc_groundtruth, write_euroc_imu
+from uavloc.navigation.config import NavigationConfig, load_navigation_config
+from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors
+from uavloc.navigation.frames_io import load_frames, save_frames
+from uavloc.navigation.pipeline import Navigator, run_navigation
+from uavloc.navigation.synthetic_scene import make_synthetic_flight
+
+
+@pytest.fixture(scope="module")
+def flight():
+    return make_synthetic_flight(duration_s=8.0, seed=0)
+
+
+def test_full_loop_tracks_the_flight_far_better_than_imu_only(flight):
+    nav = Navigator(flight.global_map, flight.camera, flight.T_bc, NavigationConfig())
+    tr = flight.truth
+    nav.initialize(0.0, tr.p[0], tr.v[0], tr.q[0])
+    res = run_navigation(nav, flight.imu, flight.t_imu, flight.frames)
+    err = trajectory_errors(flight.t_imu, res.p, res.q, tr)
+    p_dr, q_dr = dead_reckoning(flight.imu, flight.t_imu, tr.p[0], tr.v[0], tr.q[0])
+    dr = trajectory_errors(flight.t_imu, p_dr, q_dr, tr)
+    assert err["position_rmse_m"] < 0.1 and err["attitude_rmse_deg"] < 1.0  # measured 0.024 m, 0.2 deg
+    assert dr["final_position_error_m"] > 5 * err["final_position_error_m"]
+    rows = res.diagnostics
+    kinds = {r["kind"] for r in rows}
+    assert {"pose", "landmarks"} <= kinds  # PnP with >= 4 matches, centroid updates below
+    n_m = sum(r["n_matches"] for r in rows)
+    assert n_m > 0 and sum(r["n_correct"] for r in rows) / n_m > 0.95  # oracle descriptors: near-perfect
+    assert np.mean([r["accepted"] for r in rows]) > 0.9
+    assert res.stats["spd_repairs"] == 0 and res.stats["realtime_factor"] > 1.0
+
+
+def test_thesis_mode_raw_centroids_is_biased(flight):
+    """Raw map centroids against partial views (the thesis's method) err more than the fitted ones."""
+    tr = flight.truth
+    out = {}
+    for mode in ("nn", "none"):
+        cfg = NavigationConfig(centroid_refinement=mode, use_pnp=False)
+        nav = Navigator(flight.global_map, flight.camera, flight.T_bc, cfg)
+        nav.initialize(0.0, tr.p[0], tr.v[0], tr.q[0])
+        res = run_navigation(nav, flight.imu, flight.t_imu, flight.frames[:90])
+        out[mode] = trajectory_errors(flight.t_imu[:600], res.p[:600], res.q[:600], tr)["position_rmse_m"]
+    assert out["none"] > 2 * out["nn"]
+
+
+def test_config_file_and_overrides(tmp_path):
+    path = tmp_path / "nav.json"
+    path.write_text(json.dumps({"match": {"k": 3}, "noise": {"inflation": 2.0}}))
+    cfg = load_navigation_config(path, {"pnp.sigma_px": 4.0, "landmark_sigma_m": 0.2})
+    assert (
+        cfg.match.k == 3
+        and cfg.noise.inflation == 2.0
+        and cfg.pnp.sigma_px == 4.0
+        and cfg.landmark_sigma_m == 0.2
+    )
+    from uavloc.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown navigation config key 'match.kk'"):
+        load_navigation_config(None, {"match.kk": 1})
+
+
+def test_cli_build_map_and_navigate(tmp_path, flight, capsys):
+    save_frames(tmp_path / "mapping.npz", flight.mapping_frames, flight.camera)
+    save_frames(tmp_path / "frames.npz", flight.frames, flight.camera)
+    back, cam, _ = load_frames(tmp_path / "frames.npz")
+    assert len(back) == len(flight.frames) and np.allclose(back[5].points, flight.frames[5].points)
+    write_euroc_imu(tmp_path / "imu0" / "data.csv", flight.imu)
+    tr = flight.truth
+    write_euroc_groundtruth(tmp_path / "gt.csv", GroundTruth(flight.imu.t_ns, tr.p, tr.q, tr.v))
+    assert (
+        main(["build-map", "--segments", str(tmp_path / "mapping.npz"), "--out", str(tmp_path / "map.npz")])
+        == 0
+    )
+    out = tmp_path / "run"
+    rc = main(["navigate", "--map", str(tmp_path / "map.npz"), "--imu", str(tmp_path / "imu0"), "--segments",
+               str(tmp_path / "frames.npz"), "--groundtruth", str(tmp_path / "gt.csv"), "--out", str(out), "--no-plots"])  # fmt: skip
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    rmse = summary["errors"]["position_rmse_m"]
+    assert rmse < 0.1 and summary["imu_only_final_error_m"] > 5 * rmse
+    assert (out / "trajectory.csv").read_text().startswith("#timestamp")
+    lines = (out / "diagnostics.csv").read_text().splitlines()
+    assert len(lines) == len(flight.frames) + 1 and lines[0].startswith("t,n_segments")
+    assert main(["navigate", "--map", str(tmp_path / "nope.npz"), "--imu", str(tmp_path / "imu0"),
+                 "--segments", str(tmp_path / "frames.npz"), "--out", str(out)]) == 2  # fmt: skip
+    assert "build-map" in capsys.readouterr().err
