@@ -2,7 +2,9 @@
 
     python benchmarks/lm_latency.py [--sizes 128 256 512] [--hypotheses 1 32 100] [--anchors 500]
 
-PyTorch on CPU (float32, torch threads = cores), random unit features with C=32 channels. The
+PyTorch on CPU (float32, torch threads = cores), the runtime's numba kernel (``uavloc.localization
+.kernels``: the whole inner loop fused) and its vectorised numpy fallback (numba absent), random unit
+features with C=32 channels. The
 paper's figures (their machine): ONNX Runtime 14.9 / 10.4 / 8.8 ms, C++ reference 8.44 / 8.35 /
 8.27 ms at 512 / 256 / 128 px. Median over ``--repeats`` after warm-up.
 """
@@ -71,16 +73,18 @@ def main() -> None:
     for size in args.sizes:
         for m in args.hypotheses:
             level, anchors, T = problem(size, m, args.anchors, args.channels)
-            level_np = LevelMaps(
+            args_np = (
                 level.query_features[0].permute(1, 2, 0).numpy(), level.query_confidence[0, 0].numpy(),
                 level.ref_features[0].numpy(), level.ref_confidence[0].numpy(), level.intrinsics[0].numpy(),
             )  # fmt: skip
+            level_np, level_plain = LevelMaps(*args_np), LevelMaps(*args_np, fused=False)
             anchors_np, T_np = anchors[0].numpy(), T[0].double().numpy()
             with torch.no_grad():
                 t_torch = median_ms(lambda: lm.step(level, anchors, T), args.repeats)  # noqa: B023
-            t_numpy = median_ms(lambda: lm_np.step(level_np, anchors_np, T_np), args.repeats)  # noqa: B023
+            t_kernel = median_ms(lambda: lm_np.step(level_np, anchors_np, T_np), args.repeats)  # noqa: B023
+            t_numpy = median_ms(lambda: lm_np.step(level_plain, anchors_np, T_np), args.repeats)  # noqa: B023
             onnx, cpp = PAPER.get(size, ("-", "-"))
-            rows.append([size, m, args.anchors, t_torch, t_numpy, onnx, cpp])
+            rows.append([size, m, args.anchors, t_torch, t_kernel, t_numpy, onnx, cpp])
     print_table(
         f"JNGO: one LM iteration, CPU float32 ({machine()}; torch threads {torch.get_num_threads()})",
         [
@@ -88,6 +92,7 @@ def main() -> None:
             "hypotheses M",
             "anchors N",
             "PyTorch ms/iter",
+            "runtime numba ms/iter",
             "runtime numpy ms/iter",
             "paper ONNX RT ms",
             "paper C++ ms",

@@ -16,7 +16,7 @@ import numpy as np
 
 from uavloc.errors import InputError
 from uavloc.geometry.se3 import se3_exp
-from uavloc.localization.kernels import HAVE_NUMBA, residual_sums_fused
+from uavloc.localization.kernels import HAVE_NUMBA, normal_equations_fused, residual_sums_fused
 
 ROBUST_LOSSES = ("l2", "huber", "cauchy", "barron")
 
@@ -90,6 +90,11 @@ class LevelMaps:
         self.confidence_flat = np.ascontiguousarray(self.confidence, dtype=self.rows.dtype).reshape(-1)
         self.ref_rows = np.ascontiguousarray(self.ref_features, dtype=self.rows.dtype)
 
+    @property
+    def uses_kernel(self) -> bool:
+        """Whether the numba kernels run for this level (float32 maps, numba installed, ``fused``)."""
+        return self.fused and HAVE_NUMBA and self.rows.dtype == np.float32
+
     def residual_sums(self, uv: np.ndarray, with_gradients: bool) -> dict[str, np.ndarray]:
         """Per-point sums over channels of the residual ``f_q(uv) - f_ref`` and its image gradients.
 
@@ -100,7 +105,7 @@ class LevelMaps:
         """
         M, N = uv.shape[:2]
         height, width, C = self.features.shape
-        if self.fused and HAVE_NUMBA and self.rows.dtype == np.float32:
+        if self.uses_kernel:
             return residual_sums_fused(
                 self.rows, self.confidence_flat, self.ref_rows, uv, height, width, with_gradients
             )
@@ -178,7 +183,17 @@ class JNGO:
         support = valid * (sums["confidence"] * level.ref_confidence[None] if self.use_confidence else 1.0)
         return points_c, inv_z, sums, rho, w_robust * support, support, valid
 
+    def _fused(self, level: LevelMaps, want_h: bool, anchors: np.ndarray, T: np.ndarray):
+        return normal_equations_fused(
+            level, anchors, T, self.robust, self.robust_scale, self.robust_alpha, self.use_confidence, want_h
+        )
+
     def cost(self, level: LevelMaps, anchors: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if level.uses_kernel:
+            _, _, weighted, support_sum, count = self._fused(level, False, anchors, T)
+            fraction = count / max(anchors.shape[0], 1)
+            cost = weighted / np.maximum(support_sum, 1e-9)
+            return np.where(fraction >= self.min_valid_fraction, cost, np.inf), fraction
         _, _, _, rho, _, support, valid = self._residuals(level, anchors, T, False)
         fraction = valid.mean(-1)
         cost = (support * rho).sum(-1) / np.maximum(support.sum(-1), 1e-9)
@@ -187,6 +202,9 @@ class JNGO:
     def normal_equations(
         self, level: LevelMaps, anchors: np.ndarray, T: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
+        if level.uses_kernel:
+            H, g, _, _, _ = self._fused(level, True, anchors, T)
+            return H, g
         points_c, inv_z, sums, _, weight, _, _ = self._residuals(level, anchors, T, True)
         axx, axy, ayy, bx, by = (sums[k] for k in ("gxgx", "gxgy", "gygy", "gxr", "gyr"))
         fx, fy = level.intrinsics[:2]
