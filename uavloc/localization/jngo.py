@@ -16,7 +16,7 @@ import numpy as np
 
 from uavloc.errors import InputError
 from uavloc.geometry.se3 import se3_exp
-from uavloc.localization.kernels import HAVE_NUMBA, normal_equations_fused, residual_sums_fused
+from uavloc.localization.kernels import HAVE_NUMBA, normal_equations_fused
 
 ROBUST_LOSSES = ("l2", "huber", "cauchy", "barron")
 
@@ -105,10 +105,6 @@ class LevelMaps:
         """
         M, N = uv.shape[:2]
         height, width, C = self.features.shape
-        if self.uses_kernel:
-            return residual_sums_fused(
-                self.rows, self.confidence_flat, self.ref_rows, uv, height, width, with_gradients
-            )
         index, a, b, inside = bilinear_corners(height, width, uv.reshape(-1, 2))
         a, b = a.astype(self.rows.dtype), b.astype(self.rows.dtype)
         f00, f10, f01, f11 = np.take(self.rows, index.reshape(-1), axis=0).reshape(4, M * N, C)

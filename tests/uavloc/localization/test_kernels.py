@@ -22,18 +22,6 @@ def _level(rng, fused, H=40, W=56, C=8, N=120):
     )
 
 
-def test_sums_equal_the_numpy_path_including_borders_and_nan():
-    fused, plain = _level(np.random.default_rng(0), True), _level(np.random.default_rng(0), False)
-    uv = (np.random.default_rng(1).random((3, 120, 2)) * [62, 46] - 3).astype(np.float32)  # some outside
-    uv[0, :5] = np.nan
-    uv[1, :3] = [[0, 0], [55, 39], [55.0, 0]]  # exact corners
-    for grads in (False, True):
-        a, b = fused.residual_sums(uv, grads), plain.residual_sums(uv, grads)
-        assert set(a) >= set(b)
-        for key in b:
-            np.testing.assert_allclose(a[key], b[key], rtol=1e-5, atol=1e-5, err_msg=key)
-
-
 def test_jngo_reaches_the_same_pose_with_either_path():
     rng = np.random.default_rng(2)
     anchors = np.c_[rng.uniform(-30, 30, (120, 2)), np.zeros(120)].astype(np.float32)
