@@ -41,6 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--targets", default=None, help="'name target_id u v' lines (default: the sequence's targets.txt)"
     )
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--overlay", default=None, help="also write an AR overlay video here (.mp4 or .avi)")
     p.set_defaults(func=_localize)
 
     p = sub.add_parser("evaluate", help="localise every sequence under a folder and print the table")

@@ -177,11 +177,13 @@ def localize_sequence(
     flight: FlightConfig | None = None,
     plots: bool = True,
     ground_truth: bool = True,
+    overlay: str | Path | None = None,
 ) -> FlightResult:
     """Track the camera over ``sequence`` and geolocate its targets; writes outputs under ``out``.
 
     ``sequence`` poses are the ground truth when ``ground_truth`` (synthetic or surveyed flights) and
     the first one, perturbed, is the prior. ``targets`` defaults to the sequence's ``targets.txt``.
+    ``overlay``: also write an AR video (the map rendered at each estimate over the frame).
     """
     import time
 
@@ -218,4 +220,8 @@ def localize_sequence(
     result.metrics = flight_metrics(result)
     if out is not None:
         result.out = write_flight(result, Path(out), plots=plots)
+    if overlay is not None:
+        from uavloc.localization.overlay import write_overlay_video
+
+        write_overlay_video(result, frames, make_renderer_factory(scene)(), Path(overlay), fps=fps)
     return result

@@ -128,3 +128,21 @@ def test_bad_initial_pose_is_a_one_line_error(bad, flight):
     T = np.full((4, 4), np.nan) if bad == "nan" else np.eye(3)
     with pytest.raises(InputError, match="T_init must be a finite 4x4 pose"):
         initial_pose(None, 0, 0, 0, T_init=T)
+
+
+def test_overlay_video_has_one_frame_per_row(flight, terrain_scene, renderer, tmp_path):
+    import cv2
+
+    from uavloc.localization.overlay import write_overlay_video
+    from uavloc.localization.pipeline import FlightResult, TargetObservations
+
+    scene, geomap = terrain_scene
+    camera, poses, _, _ = flight
+    frames = _frames(flight, drop={2})[:5]
+    rows = _tracker(flight, scene).run(frames, poses[0])
+    result = FlightResult("test", rows, geomap.frame, camera, poses, TargetObservations(), 0, 1.0)
+    path = write_overlay_video(result, frames, lambda c, T: renderer.render(scene, c, T), tmp_path / "ar.avi")
+    video = cv2.VideoCapture(str(path))
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == len(rows)
+    ok, first = video.read()
+    assert ok and first.shape == (camera.height, camera.width, 3)
