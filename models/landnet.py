@@ -84,7 +84,7 @@ class MultiHeadSelfAttention(nn.Module):
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
         b, k, c = z.shape
-        q, key, v = self.qkv(z).reshape(b, k, 3, self.heads, c // self.heads).permute(2, 0, 3, 1, 4)
+        q, key, v = self.qkv(z).reshape(b, k, 3, self.heads, c // self.heads).permute(2, 0, 3, 1, 4).unbind(0)
         out = F.scaled_dot_product_attention(q, key, v, dropout_p=self.dropout if self.training else 0.0)
         return self.proj(out.transpose(1, 2).reshape(b, k, c))
 

@@ -1,0 +1,145 @@
+"""LandNet vs PoseNet vs the Table 6 ablations on the same held-out synthetic approaches (Tables 3, 4, 6).
+
+Trains each method with `python -m train` (the real entry point) on `configs/data/landing_synth.yaml`
+(12 approaches x 100 frames, split by approach with split_seed 0: 8 train, 1 val, 3 test), at a
+CPU-sized image and network, the same epochs/batch/lr for all, then prints the overall RMSE table
+(Table 3 layout) and the per-height-band table (Table 4 layout) of the test approaches:
+
+    nice -n 10 .venv/bin/python benchmarks/landnet_compare.py --epochs 4 --parallel 2
+
+Methods: LandNet (FIB + ACFB), LandNet w/o FIB, LandNet w/o ACFB (experiments landnet_synth*),
+PoseNet (ResNet-18, experiment posenet_synth). Each run is a subprocess with OMP_NUM_THREADS=1;
+``--parallel 2`` runs two at once (one per core). Results: logs/train/bench_<experiment>/ (metrics,
+landnet_results.md, trajectory plots) and the combined tables in logs/benchmarks/landnet_compare.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._common import machine  # noqa: E402
+from uavloc.io_atomic import write_text_atomic  # noqa: E402
+from uavloc.landing.metrics import table3_markdown, table4_markdown  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+METHODS = {
+    "landnet_synth": "LandNet",
+    "landnet_synth_no_fib": "LandNet w/o FIB",
+    "landnet_synth_no_acfb": "LandNet w/o ACFB",
+    "posenet_synth": "PoseNet (ResNet-18)",
+}
+
+
+def command(experiment: str, args: argparse.Namespace) -> list[str]:
+    h, w = args.image_size
+    common = [
+        f"experiment={experiment}", f"run_name=bench_{experiment}", "overwrite=true",
+        f"data.image_size=[{h},{w}]", f"data.batch_size={args.batch_size}", "data.num_workers=1",
+        f"trainer.max_epochs={args.epochs}", f"++trainer.max_time=00:00:{args.max_minutes:02d}:00",
+        "trainer.log_every_n_steps=10", "callbacks.progress_bar=null", f"model.optimizer.lr={args.lr}",
+    ]  # fmt: skip
+    if experiment.startswith("posenet"):
+        net = [f"model.net.backbone={args.posenet_backbone}", f"model.net.head_hidden={args.head_hidden}"]
+    else:
+        net = [
+            f"model.net.stem_channels={args.stem}", f"model.net.cnn_width={args.cnn_width}",
+            f"model.net.stage_blocks=[{','.join(map(str, args.stage_blocks))}]",
+            f"model.net.embed_dim={args.embed_dim}", f"model.net.num_heads={args.heads}",
+            f"model.net.head_hidden={args.head_hidden}",
+        ]  # fmt: skip
+    return [sys.executable, "-m", "train", *common, *net, *args.extra]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--methods", default=",".join(METHODS), help="experiments to run (comma-separated)")
+    ap.add_argument("--image-size", type=int, nargs=2, default=(64, 96), metavar=("H", "W"))
+    ap.add_argument("--epochs", type=int, default=4)
+    ap.add_argument("--max-minutes", type=int, default=12, help="wall-clock cap per run (Lightning max_time)")
+    ap.add_argument("--batch-size", type=int, default=16)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--stem", type=int, default=32)
+    ap.add_argument("--cnn-width", type=int, default=32)
+    ap.add_argument("--stage-blocks", type=int, nargs=4, default=(2, 2, 2, 1))
+    ap.add_argument("--embed-dim", type=int, default=192)
+    ap.add_argument("--heads", type=int, default=3)
+    ap.add_argument("--head-hidden", type=int, default=256)
+    ap.add_argument("--posenet-backbone", default="resnet18")
+    ap.add_argument("--parallel", type=int, default=1, help="runs at once (each single-threaded)")
+    ap.add_argument("--collect-only", action="store_true", help="only tabulate finished runs")
+    ap.add_argument("extra", nargs="*", help="more key=value overrides for every run")
+    args = ap.parse_args()
+    experiments = [e for e in args.methods.split(",") if e]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    walls: dict[str, float] = {}
+    if not args.collect_only:
+        # The first run generates the data (if missing) before any other starts.
+        pending = list(experiments)
+        running: list[tuple[str, subprocess.Popen, float, object]] = []
+        logs = ROOT / "logs" / "benchmarks"
+        logs.mkdir(parents=True, exist_ok=True)
+        first = True
+        while pending or running:
+            while pending and len(running) < (1 if first else max(args.parallel, 1)):
+                e = pending.pop(0)
+                fh = open(logs / f"landnet_compare_{e}.log", "w")
+                running.append(
+                    (
+                        e,
+                        subprocess.Popen(
+                            command(e, args), cwd=ROOT, env=env, stdout=fh, stderr=subprocess.STDOUT
+                        ),
+                        time.time(),
+                        fh,
+                    )
+                )
+                print(f"started {e}", flush=True)
+            time.sleep(5)
+            for item in list(running):
+                e, proc, t0, fh = item
+                if proc.poll() is not None:
+                    fh.close()
+                    walls[e] = time.time() - t0
+                    running.remove(item)
+                    first = False
+                    print(f"{e}: exit {proc.returncode} after {walls[e] / 60:.1f} min", flush=True)
+    overall, bands, info = {}, {}, []
+    for e in experiments:
+        run = ROOT / "logs" / "train" / f"bench_{e}"
+        path = run / "landnet_results.json"
+        if not path.is_file():
+            print(f"{e}: no results ({path} missing; see logs/benchmarks/landnet_compare_{e}.log)")
+            continue
+        res = json.loads(path.read_text())
+        name = METHODS.get(e, e)
+        overall[name], bands[name] = res["bands"]["all"], res["bands"]
+        m = (
+            json.loads((run / "metrics.json").read_text())["metrics"]
+            if (run / "metrics.json").is_file()
+            else {}
+        )
+        info.append(
+            f"- {name}: val best rmse_position_m {m.get('val/rmse_position_m', float('nan')):.1f}, wall {walls.get(e, float('nan')) / 60:.1f} min"
+        )
+    h, w = args.image_size
+    text = (
+        f"# LandNet comparison on held-out synthetic approaches\n\nMachine: {machine()} (shared; runs single-threaded, "
+        f"nice 10). Input {h}x{w}, batch {args.batch_size}, {args.epochs} epochs, AdamW lr {args.lr}; LandNet stem "
+        f"{args.stem}, CNN width {args.cnn_width}, blocks {list(args.stage_blocks)}, embed {args.embed_dim}/{args.heads} heads; "
+        f"PoseNet {args.posenet_backbone}.\n\n## Overall (Table 3 layout)\n\n{table3_markdown(overall)}\n"
+        f"## By flight height (Table 4 layout)\n\n{table4_markdown(bands)}\n" + "\n".join(info) + "\n"
+    )
+    print(text)
+    write_text_atomic(ROOT / "logs" / "benchmarks" / "landnet_compare.md", text)
+
+
+if __name__ == "__main__":
+    main()
