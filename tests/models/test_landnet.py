@@ -118,3 +118,23 @@ def test_normalisation_round_trip_and_export_parity(tmp_path):
         out = net.eval()(torch.from_numpy(x))
     assert np.allclose(got["position"], net.denormalize(out["position"]).numpy(), atol=1e-3)
     assert np.allclose(got["quaternion"], out["quaternion"].numpy(), atol=1e-5)
+
+
+def test_learned_balance_loss_is_the_paper_formula():
+    from train.tasks.landnet import LandNetTask, quaternion_distance
+
+    q = torch.nn.functional.normalize(torch.randn(5, 4), dim=-1)
+    assert torch.allclose(quaternion_distance(q, -q), torch.zeros(5), atol=1e-6)  # q and -q: one rotation
+    net = _tiny(position_mean=[10.0, 0.0, 5.0], position_std=[100.0, 10.0, 20.0])
+    task = LandNetTask(net, optimizer=lambda params: torch.optim.SGD(params, 0.1), sx=3.0, sq=0.5)
+    out = {"position": torch.randn(5, 3), "quaternion": q}
+    batch = {
+        "position": torch.randn(5, 3) * 50,
+        "quaternion": torch.nn.functional.normalize(torch.randn(5, 4), dim=-1),
+    }
+    got = task.losses(out, batch)
+    lx = ((out["position"] - (batch["position"] - net.position_mean) / net.position_std).norm(dim=1)).mean()
+    lq = torch.minimum((batch["quaternion"] - q).norm(dim=1), (batch["quaternion"] + q).norm(dim=1)).mean()
+    want = lx * np.exp(-3.0) + 3.0 + lq * np.exp(-0.5) + 0.5
+    assert torch.allclose(got["loss"], want.float(), atol=1e-5)
+    assert task.sx.requires_grad and any(p is task.sx for p in task.parameters())
