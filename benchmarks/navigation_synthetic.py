@@ -54,10 +54,12 @@ def main() -> None:
         tr = flight.truth
         n_obs = sum(len(f) for f in flight.frames)
         for mode in ("nn", "none"):
-            cfg = NavigationConfig(
-                centroid_refinement=mode,
-                pnp_image_point="projected_centroid" if mode == "nn" else "mask_centre",
-            )
+            if mode == "nn":
+                cfg = NavigationConfig()
+            else:  # the thesis: raw centroids + mask centres; noise widened for their ~0.3 m bias (tight
+                # sigmas make the gate reject most updates and the filter diverge: see docs/navigation.md)
+                cfg = NavigationConfig(centroid_refinement="none", pnp_image_point="mask_centre", pose_sigma_floor_m=0.25,
+                                       pose_sigma_floor_deg=3.0, landmark_sigma_m=0.3)  # fmt: skip
             nav = Navigator(flight.global_map, flight.camera, flight.T_bc, cfg)
             nav.initialize(0.0, tr.p[0], tr.v[0], tr.q[0])
             res = run_navigation(nav, flight.imu, flight.t_imu, flight.frames)
