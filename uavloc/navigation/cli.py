@@ -15,9 +15,12 @@ __all__ = ["add_parser"]
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     b = sub.add_parser("build-map", help="global segment map from mapping frames with reference poses")
-    b.add_argument(
-        "--segments", required=True, help="frame-segments .npz of the mapping run (with T_wc per frame)"
+    bsrc = b.add_mutually_exclusive_group(required=True)
+    bsrc.add_argument("--segments", help="frame-segments .npz of the mapping run (with T_wc per frame)")
+    bsrc.add_argument(
+        "--frames", help="RGB-D mapping sequence (rgb/, depth/, intrinsics.json, poses.csv = T_wc)"
     )
+    b.add_argument("--segmenter", help="maskrcnn .onnx (with --frames)")
     b.add_argument("--descriptor", help="segmap .onnx (else the descriptors stored in the file are used)")
     b.add_argument(
         "--merge-radius", type=float, default=0.5, help="m; merges observations without instance ids"
@@ -27,10 +30,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     n = sub.add_parser("navigate", help="segment-based localisation: IMU + segments -> EKF trajectory")
     n.add_argument("--map", required=True, help="global segment map .npz (uavloc build-map)")
-    n.add_argument("--imu", required=True, help="EuRoC imu0/data.csv (or its folder, with sensor.yaml)")
+    n.add_argument(
+        "--imu", required=True, help="EuRoC imu0/data.csv or its folder; a sensor.yaml beside it gives T_BS"
+    )
     src = n.add_mutually_exclusive_group(required=True)
     src.add_argument(
-        "--frames", help="RGB-D sequence folder (rgb/, depth/, intrinsics.json); needs --segmenter"
+        "--frames", help="RGB-D sequence (rgb/, depth/, intrinsics.json, poses.csv); needs --segmenter"
     )
     src.add_argument("--segments", help="frame-segments .npz (segments already extracted)")
     n.add_argument("--segmenter", help="maskrcnn .onnx (with --frames)")
@@ -63,7 +68,10 @@ def run_build_map(args: argparse.Namespace) -> int:
     from .frames_io import load_frames
     from .maps import build_global_map
 
-    frames, camera, _ = load_frames(args.segments)
+    if args.segments:
+        frames, camera, _ = load_frames(args.segments)
+    else:
+        frames, camera, _ = _frames_from_rgbd(args.frames, args.segmenter)
     describe = _describer(args.descriptor)
     for f in frames:
         if describe is not None and len(f):
@@ -109,25 +117,28 @@ def _T_bc(text: str) -> np.ndarray:
     return T
 
 
-def _frames_from_rgbd(args, describe):
-    from .frontend import MaskRcnnFrontEnd, load_rgbd, read_rgbd_sequence
+def _frames_from_rgbd(folder: str, segmenter: str | None):
+    from .frontend import SegmentFrontEnd, frames_from_sequence, read_rgbd_sequence
 
-    if not args.segmenter:
+    if not segmenter:
         raise InputError(
             "--frames needs --segmenter maskrcnn.onnx (or pass --segments with extracted segments)"
         )
-    items, camera, scale = read_rgbd_sequence(args.frames)
-    front = MaskRcnnFrontEnd(args.segmenter, camera)
-    t0 = items[0][0]
-    frames = []
-    for t_ns, rgb_p, depth_p in items:
-        rgb, depth = load_rgbd(rgb_p, depth_p, scale)
-        frames.append(front(rgb, depth, (t_ns - t0) * 1e-9))
-    return frames, camera, t0
+    _, camera, _ = read_rgbd_sequence(folder)
+    frames, camera = frames_from_sequence(folder, SegmentFrontEnd.from_onnx(segmenter, camera))
+    return frames, camera, 0
+
+
+def _sensor_yaml(imu_path: Path) -> Path | None:
+    folder = imu_path if imu_path.is_dir() else imu_path.parent
+    for cand in (folder / "sensor.yaml", folder / "imu0" / "sensor.yaml"):
+        if cand.is_file():
+            return cand
+    return None
 
 
 def run_navigate(args: argparse.Namespace) -> int:
-    from uavloc.imu import read_euroc_groundtruth, read_euroc_imu
+    from uavloc.imu import ImuCalibration, read_euroc_groundtruth, read_euroc_imu, read_imu_sensor_yaml
     from uavloc.imu.synthetic import Trajectory
 
     from .config import load_navigation_config
@@ -143,8 +154,16 @@ def run_navigate(args: argparse.Namespace) -> int:
     if args.segments:
         frames, camera, t0_frames = load_frames(args.segments)
     else:
-        frames, camera, t0_frames = _frames_from_rgbd(args, describe)
+        frames, camera, t0_frames = _frames_from_rgbd(args.frames, args.segmenter)
+        for f in frames:  # the sequence's poses are for mapping runs; navigation must not see them
+            f.T_wc = None
     imu = read_euroc_imu(args.imu)
+    yaml_path = _sensor_yaml(Path(args.imu))
+    if yaml_path is not None:  # the IMU -> body mount of the sequence (EuRoC: T_BS)
+        imu = ImuCalibration.from_sensor_info(read_imu_sensor_yaml(yaml_path)).apply(imu)
+    if describe is not None:  # a descriptor model given: it replaces any stored descriptors
+        for f in frames:
+            f.descriptors = None
     gt = read_euroc_groundtruth(args.groundtruth) if args.groundtruth else None
     t0_ns = int(gt.t_ns[0]) if gt is not None else int(imu.t_ns[0])
     imu = imu.slice_time(t0_ns, imu.t_ns[-1] + 1)

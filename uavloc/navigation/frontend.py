@@ -1,15 +1,19 @@
-"""The visual front end of ``uavloc navigate --frames``: RGB-D frames -> Mask R-CNN-lite (ONNX) ->
-segments from masks + depth (``uavloc.segments.extraction``) -> :class:`FrameSegments` in the camera frame.
+"""The visual front end of ``uavloc navigate --frames``: RGB-D frames -> instance masks -> segments from
+masks + depth (``uavloc.segments.extraction``) -> :class:`FrameSegments` in the camera frame.
 
-RGB-D sequence folder: ``rgb/<timestamp_ns>.png``, ``depth/<timestamp_ns>.png`` (uint16, metres =
-value / ``depth_scale``) or ``.npy`` (float32 metres), and ``intrinsics.json`` (a
-:class:`~uavloc.geometry.PinholeCamera` dict plus ``depth_scale``).
+RGB-D sequences use the project's layout (``uavloc.instseg.rgbd_io``): ``rgb/<name>.png``,
+``depth/<name>.png`` (uint16, metres = value / ``depth_scale``), ``intrinsics.json`` and
+``poses.csv`` (``timestamp_s,name,x,y,z,qw,qx,qy,qz`` = ``T_wc``; the poses are only needed for
+mapping runs and for scoring). Masks come from the exported Mask R-CNN-lite
+(``uavloc.instseg.segmenter.InstanceSegmenter``) or from any callable returning
+``(masks [K,H,W] bool, labels [K] 0-based, scores [K])``.
 """
 
 from __future__ import annotations
 
-import json
 import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,82 +23,110 @@ from uavloc.geometry import PinholeCamera
 
 from .maps import FrameSegments
 
-__all__ = ["MaskRcnnFrontEnd", "read_rgbd_sequence", "frame_from_extracted"]
+__all__ = ["RgbdFrame", "read_rgbd_sequence", "SegmentFrontEnd", "frame_from_extracted"]
+
+MaskSource = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
-def frame_from_extracted(segments: list, t: float) -> FrameSegments:
+@dataclass
+class RgbdFrame:
+    t: float
+    name: str
+    rgb_path: Path
+    depth_path: Path
+    T_wc: np.ndarray | None
+
+
+def frame_from_extracted(segments: list, t: float, T_wc: np.ndarray | None = None) -> FrameSegments:
     """Extraction ``Segment`` objects computed with ``T_wc = I`` (camera frame) -> :class:`FrameSegments`."""
+    ids = [int(s.extra.get("instance_id", -1)) for s in segments]
     return FrameSegments.from_list(
-        t, [s.points_world for s in segments], [s.label for s in segments], [s.centre_px for s in segments]
-    )
+        t, [s.points_world for s in segments], [s.label for s in segments], [s.centre_px for s in segments],
+        instance_ids=np.asarray(ids, dtype=np.int64), T_wc=T_wc,
+    )  # fmt: skip
 
 
-def read_rgbd_sequence(
-    folder: str | os.PathLike,
-) -> tuple[list[tuple[int, Path, Path]], PinholeCamera, float]:
-    """``([(t_ns, rgb_path, depth_path)], camera, depth_scale)`` of an RGB-D sequence folder."""
+def read_rgbd_sequence(folder: str | os.PathLike) -> tuple[list[RgbdFrame], PinholeCamera, float]:
+    """``(frames, camera, depth_scale)`` of an RGB-D sequence folder (poses.csv optional)."""
+    from uavloc.instseg.rgbd_io import read_intrinsics, read_poses
+
     folder = Path(folder)
-    intr = folder / "intrinsics.json"
-    if not intr.is_file():
+    intr = read_intrinsics(folder / "intrinsics.json")
+    poses = folder / "poses.csv"
+    if poses.is_file():
+        times, names, T_wc = read_poses(poses)
+        frames = [RgbdFrame(float(t), n, folder / "rgb" / f"{n}.png", folder / "depth" / f"{n}.png", T)
+                  for t, n, T in zip(times, names, T_wc)]  # fmt: skip
+    else:
         raise DataError(
-            f"{folder}: no intrinsics.json; an RGB-D sequence needs rgb/, depth/ and intrinsics.json"
+            f"{folder}: no poses.csv; frame times come from its timestamp_s column (poses may be 0)"
         )
-    meta = json.loads(intr.read_text())
-    camera = PinholeCamera.from_dict({k: v for k, v in meta.items() if k != "depth_scale"})
-    items = []
-    for rgb in sorted((folder / "rgb").glob("*.png")):
-        depth = next(
-            (p for p in (folder / "depth" / (rgb.stem + e) for e in (".png", ".npy")) if p.is_file()), None
+    missing = [f.rgb_path for f in frames if not f.rgb_path.is_file()] + [
+        f.depth_path for f in frames if not f.depth_path.is_file()
+    ]
+    if missing:
+        raise DataError(
+            f"{missing[0]}: listed in poses.csv but missing ({len(missing)} files); fix the sequence"
         )
-        if depth is None:
-            raise DataError(
-                f"{rgb}: no depth image beside it in {folder / 'depth'}; add it or remove the frame"
-            )
-        try:
-            items.append((int(rgb.stem), rgb, depth))
-        except ValueError:
-            raise DataError(f"{rgb}: frame names must be integer nanosecond timestamps") from None
-    if not items:
-        raise DataError(f"{folder / 'rgb'}: no PNG frames")
-    return items, camera, float(meta.get("depth_scale", 1000.0))
+    return frames, intr.camera, intr.depth_scale
 
 
-class MaskRcnnFrontEnd:
-    """Runs an exported ``maskrcnn`` ONNX model and turns its masks into camera-frame segments."""
+class SegmentFrontEnd:
+    """masks (segmenter) + depth -> camera-frame segments of one frame."""
 
-    def __init__(self, model_path: str | os.PathLike, camera: PinholeCamera, extraction: dict | None = None):
-        from uavloc.model import load
+    def __init__(self, masks: MaskSource, camera: PinholeCamera, extraction: dict | None = None,
+                 class_names: Sequence[str] | None = None):  # fmt: skip
         from uavloc.segments.extraction import ExtractionConfig
 
-        self.model = load(model_path, family="maskrcnn")
+        self.masks = masks
         self.camera = camera
         self.config = ExtractionConfig.from_dict(extraction)
-        self.class_names = list(getattr(self.model.metadata, "class_names", []) or [])
+        self.class_names = list(class_names) if class_names else None
 
-    def __call__(self, rgb: np.ndarray, depth_m: np.ndarray, t: float) -> FrameSegments:
+    @classmethod
+    def from_onnx(cls, model_path: str | os.PathLike, camera: PinholeCamera, extraction: dict | None = None,
+                  score_threshold: float = 0.5) -> SegmentFrontEnd:  # fmt: skip
+        """With the exported Mask R-CNN-lite (refuses another family's ONNX)."""
+        from uavloc.instseg.segmenter import InstanceSegmenter
+
+        seg = InstanceSegmenter(model_path, score_threshold=score_threshold)
+
+        def run(rgb: np.ndarray):
+            det = seg(rgb)
+            return det.masks, det.labels, det.scores
+
+        return cls(run, camera, extraction, seg.class_names)
+
+    def __call__(
+        self, rgb: np.ndarray, depth_m: np.ndarray, t: float, T_wc: np.ndarray | None = None
+    ) -> FrameSegments:
         from uavloc.segments.extraction import extract_segments
 
-        image = (np.asarray(rgb, dtype=np.float32) / 255.0).transpose(2, 0, 1)[None]
-        out = self.model.run(image=image)
-        labels = np.asarray(out["labels"]).astype(np.int64) - 1  # torchvision 1-based -> 0-based
-        segs = extract_segments(
-            out["masks"], labels, out["scores"], depth_m, self.camera.K, np.eye(4), rgb, self.config,
-            self.class_names or None, timestamp_s=t,
-        )  # fmt: skip
-        return frame_from_extracted(segs, t)
+        out = self.masks(rgb)
+        masks, labels, scores = out[:3]
+        ids = out[3] if len(out) > 3 else None
+        segs = extract_segments(masks, labels, scores, depth_m, self.camera.K, np.eye(4), rgb, self.config,
+                                self.class_names, timestamp_s=t)  # fmt: skip
+        if ids is not None:  # known instance ids (ground-truth masks): kept for scoring the matches
+            for s in segs:
+                s.extra["instance_id"] = int(np.asarray(ids)[s.instance])
+        return frame_from_extracted(segs, t, T_wc)
 
 
-def load_rgbd(rgb_path: Path, depth_path: Path, depth_scale: float) -> tuple[np.ndarray, np.ndarray]:
-    import cv2
+def load_rgbd(frame: RgbdFrame, depth_scale: float) -> tuple[np.ndarray, np.ndarray]:
+    from uavloc.instseg.rgbd_io import read_depth_png, read_rgb
 
-    bgr = cv2.imread(str(rgb_path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise DataError(f"{rgb_path}: not a readable image")
-    if depth_path.suffix == ".npy":
-        depth = np.load(depth_path).astype(np.float32)
-    else:
-        raw = cv2.imread(str(depth_path), cv2.IMREAD_UNCHANGED)
-        if raw is None or raw.dtype != np.uint16:
-            raise DataError(f"{depth_path}: depth PNGs must be 16-bit (metres * depth_scale)")
-        depth = raw.astype(np.float32) / depth_scale
-    return bgr[:, :, ::-1].copy(), depth
+    return read_rgb(frame.rgb_path), read_depth_png(frame.depth_path, depth_scale)
+
+
+def frames_from_sequence(folder: str | os.PathLike, front: SegmentFrontEnd | None, masks: MaskSource | None = None,
+                         extraction: dict | None = None, keep_poses: bool = True) -> tuple[list[FrameSegments], PinholeCamera]:  # fmt: skip
+    """Every frame of an RGB-D sequence through the front end (``front``, or one built on ``masks``)."""
+    items, camera, scale = read_rgbd_sequence(folder)
+    if front is None:
+        front = SegmentFrontEnd(masks, camera, extraction)
+    out = []
+    for it in items:
+        rgb, depth = load_rgbd(it, scale)
+        out.append(front(rgb, depth, it.t, it.T_wc if keep_poses else None))
+    return out, camera
