@@ -133,7 +133,7 @@ def fly(arena: Arena, cams, tracker: str, uf: float):
     )
     seen, frac = [], []
     for r in res:
-        if r.command is not None:
+        if r.command is not None and "e2e_ms" in r.latency_ms:  # sent (not superseded)
             sim.command(r.command, r.timestamp_s + r.latency_ms["e2e_ms"] / 1e3)
         sim.advance(r.timestamp_s)
         corners = drone_corners(arena.positions[r.index])[0]

@@ -5,8 +5,9 @@ latency, slew rate, zoom limits) that measures the success rate (target fully in
 
 from .commands import PTZCommand, PTZMount, azimuth_elevation_distance, command_for_target, zoom_scale
 from .simulator import PTZCameraSim, PTZLimits, success_rate
+from .zoom_control import PTZZoomModel
 
 __all__ = [
-    "PTZCameraSim", "PTZCommand", "PTZLimits", "PTZMount", "azimuth_elevation_distance", "command_for_target",
+    "PTZCameraSim", "PTZCommand", "PTZLimits", "PTZMount", "PTZZoomModel", "azimuth_elevation_distance", "command_for_target",
     "success_rate", "zoom_scale",
 ]  # fmt: skip

@@ -47,6 +47,7 @@ class PTZCommand:
     distance_m: float
     zoom_scale: float
     timestamp_s: float = 0.0
+    zoom_value: float | None = None  # the camera's own zoom command, when a PTZZoomModel is given
 
 
 def azimuth_elevation_distance(mount: PTZMount, X_w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -93,9 +94,19 @@ def command_for_target(
     focal_ratios: Sequence[float] | None = None,
     limits: tuple[float, float] = (1.0, 30.0),
     timestamp_s: float = 0.0,
+    zoom_model=None,
 ) -> PTZCommand:
-    """Pan/tilt/zoom for a triangulated point and its boxes in the fixed cameras."""
+    """Pan/tilt/zoom for a triangulated point and its boxes in the fixed cameras.
+
+    ``zoom_model`` (:class:`uavloc.ptz.zoom_control.PTZZoomModel`) adds the camera's zoom command for
+    the scale and corrects pan/tilt for the principal point at that zoom.
+    """
     az, el, dist = azimuth_elevation_distance(mount, X_w)
     d_cams = [float(np.linalg.norm(np.asarray(X_w) - np.asarray(c))) for c in camera_centres]
     s = zoom_scale(float(dist), d_cams, boxes_wh, frame_sizes, undershoot, focal_ratios, limits)
-    return PTZCommand(float(az), float(el), float(dist), s, timestamp_s)
+    zoom = None
+    if zoom_model is not None:
+        zoom = zoom_model.zoom_for_scale(s)
+        d_pan, d_tilt = zoom_model.pointing_correction(zoom)
+        az, el = az + d_pan, el + d_tilt
+    return PTZCommand(float(az), float(el), float(dist), s, timestamp_s, zoom)

@@ -281,7 +281,7 @@ def _run_pipeline(args, cams, mount, detectors, frames, arena=None) -> int:
         sim = PTZCameraSim(arena.mount)
         seen = []
         for r in res:
-            if r.command is not None:
+            if r.command is not None and "e2e_ms" in r.latency_ms:  # sent (not superseded)
                 sim.command(r.command, r.timestamp_s + r.latency_ms["e2e_ms"] / 1e3)
             sim.advance(r.timestamp_s)
             seen.append(sim.sees(drone_corners(arena.positions[r.index])[0]))

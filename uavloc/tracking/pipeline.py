@@ -6,7 +6,8 @@ Concurrency (threads; onnxruntime and OpenCV release the GIL):
 * detection of frame k+1 on every camera is submitted to a worker pool *before* frame k is tracked,
   triangulated and commanded, so detection overlaps the rest;
 * commands go through a queue to a sender thread (an HTTP/cURL call to a real PTZ is slow), so a
-  slow camera API never stalls detection.
+  slow camera API never stalls detection; a command superseded before it was sent is dropped
+  (``command_dropped`` in its log record) rather than queued behind.
 
 Every frame logs its stage latencies in milliseconds: ``detect_ms`` (per camera, and the slowest),
 ``track_ms``, ``triangulate_ms``, ``command_ms`` (queued -> sent), and ``e2e_ms`` (frame capture ->
@@ -61,6 +62,7 @@ class PipelineConfig:
     zoom_limits: tuple[float, float] = (1.0, 30.0)
     focal_ratios: tuple[float, ...] | None = None  # f_ptz(zoom 1) / f_camera_j; None = 1 (the paper)
     detect_workers: int = 2
+    zoom_model: object | None = None  # uavloc.ptz.zoom_control.PTZZoomModel: zoom command + pp correction
 
 
 @dataclass
@@ -119,16 +121,31 @@ class StereoTrackingPipeline:
         results: list[FrameResult] = []
         sent: queue.Queue = queue.Queue()
         done_at: dict[int, float] = {}
+        dropped: list[int] = []
 
         def sender():
+            # Only the newest command matters to a PTZ: when the camera API is slower than the frame
+            # rate, stale queued commands are dropped instead of piling up latency.
             while True:
                 item = sent.get()
-                if item is None:
+                stop = item is None
+                while not stop:
+                    try:
+                        newer = sent.get_nowait()
+                    except queue.Empty:
+                        break
+                    if newer is None:
+                        stop = True
+                    else:
+                        dropped.append(item[0])
+                        item = newer
+                if item is not None:
+                    k, cmd = item
+                    if self.send is not None:
+                        self.send(cmd)
+                    done_at[k] = time.perf_counter()
+                if stop:
                     return
-                k, cmd = item
-                if self.send is not None:
-                    self.send(cmd)
-                done_at[k] = time.perf_counter()
 
         th = threading.Thread(target=sender, name="ptz-sender", daemon=True)
         th.start()
@@ -158,7 +175,8 @@ class StereoTrackingPipeline:
                 r.latency_ms["command_ms"] = 1e3 * (done_at[r.index] - r.latency_ms.pop("_queued"))
             else:
                 r.latency_ms.pop("_captured", None)
-                r.latency_ms.pop("_queued", None)
+                if r.latency_ms.pop("_queued", None) is not None:
+                    r.latency_ms["command_dropped"] = True  # superseded by a newer command before sending
             self.log.append({"frame": r.index, "t": r.timestamp_s, **r.latency_ms})
         return results
 
@@ -203,6 +221,7 @@ class StereoTrackingPipeline:
                 ratios,
                 self.cfg.zoom_limits,
                 timestamp_s=ts,
+                zoom_model=self.cfg.zoom_model,
             )
             self._last_target = X
             lat["_queued"] = time.perf_counter()

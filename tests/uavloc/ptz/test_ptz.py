@@ -90,11 +90,70 @@ def test_arena_pipeline_end_to_end():
     assert np.median(e["norm"]) < 0.05
     seen = []
     for r in res:
-        if r.command is not None:
-            assert {"e2e_ms", "track_ms", "triangulate_ms", "detect_max_ms", "command_ms"} <= set(
-                r.latency_ms
-            )
+        assert {"track_ms", "triangulate_ms", "detect_max_ms"} <= set(r.latency_ms)
+        if r.command is not None and "command_dropped" not in r.latency_ms:
+            assert {"e2e_ms", "command_ms"} <= set(r.latency_ms)
             sim.command(r.command, r.timestamp_s + r.latency_ms["e2e_ms"] / 1e3)
         sim.advance(r.timestamp_s)
         seen.append(sim.sees(drone_corners(arena.positions[r.index])[0]))
     assert success_rate(seen[15:]) > 80.0
+
+
+def test_zoom_model_maps_scale_to_zoom_and_corrects_principal_point_drift():
+    from uavloc.ptz import PTZZoomModel, command_for_target
+    from uavloc.stereo.zoom import fit_zoom_curve
+
+    z = np.linspace(0, 100, 12)
+    fx = 1000 * np.exp(0.02 * z)  # scale e^2 = 7.39 at full zoom
+    cx = 959.5 + 0.3 * z  # principal point drifts right with zoom
+    model = PTZZoomModel(fit_zoom_curve(z, fx), 1920, 1080, cx=fit_zoom_curve(z, cx))
+    assert model.zoom_for_scale(np.exp(1.0)) == pytest.approx(50.0, abs=0.1)
+    assert model.zoom_for_scale(100.0) == pytest.approx(100.0)  # clipped to the calibrated range
+    d_pan, d_tilt = model.pointing_correction(50.0)
+    assert d_pan == pytest.approx(-np.arctan2(15.0, 1000 * np.e), rel=1e-3) and d_tilt == pytest.approx(
+        0.0, abs=1e-6
+    )
+    mount = PTZMount.facing([0, 0, 0], 0.0)
+    X = np.array([4.0, 0.0, 0.0])
+    plain = command_for_target(
+        mount, X, [np.array([0, -2.0, 0])], [(20, 20)], [(1920, 1080)], 0.4, limits=(1, 7)
+    )
+    corr = command_for_target(mount, X, [np.array([0, -2.0, 0])], [(20, 20)], [(1920, 1080)], 0.4, limits=(1, 7),
+                              zoom_model=model)  # fmt: skip
+    assert plain.zoom_value is None and corr.zoom_value == pytest.approx(
+        model.zoom_for_scale(corr.zoom_scale)
+    )
+    assert corr.pan_rad < plain.pan_rad  # turned right to cancel the drift
+
+
+def test_pipeline_overlaps_detection_with_tracking_and_command_output():
+    """Slow detectors (20 ms) and a slow PTZ sender (30 ms): pipelined wall time ~ N * 30 ms, sequential ~ N * 70 ms."""
+    import time
+
+    arena = Arena(ArenaConfig(duration_s=2.0, seed=0))
+
+    class Slow(ArenaDetector):
+        def detect(self, image):
+            time.sleep(0.02)
+            return super().detect(image)
+
+    sent = []
+    pipe = StereoTrackingPipeline(
+        [Slow(arena, 0), Slow(arena, 1)], arena.cameras, [make_tracker("bytetrack"), make_tracker("bytetrack")],
+        arena.mount, send=lambda c: (time.sleep(0.03), sent.append(c)),
+    )  # fmt: skip
+    n = len(arena.times)
+    t0 = time.perf_counter()
+    res = pipe.run((t, [k, k]) for k, t in enumerate(arena.times))
+    wall = time.perf_counter() - t0
+    commands = [r for r in res if r.command is not None]
+    assert len(commands) > 0.6 * n
+    # the sender (30 ms) is slower than detection (20 ms): stale commands are dropped, never queued behind
+    delivered = [r for r in commands if "e2e_ms" in r.latency_ms]
+    assert len(sent) == len(delivered) and len(delivered) + sum(
+        "command_dropped" in r.latency_ms for r in commands
+    ) == len(commands)
+    assert max(r.latency_ms["e2e_ms"] for r in delivered) < 150.0
+    assert commands[-1] in delivered  # the newest command always goes out
+    assert wall < n * 0.05  # sequential would need >= n * (0.02 + 0.03) even with parallel cameras
+    assert np.median([r.latency_ms["detect_max_ms"] for r in res]) >= 19.0
