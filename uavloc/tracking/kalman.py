@@ -116,7 +116,7 @@ class _ConstantVelocityKF:
         return mean[:, : self.ndim], cov[:, : self.ndim, : self.ndim] + R
 
     def update(self, mean: np.ndarray, cov: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Correct every track with its measurement (rows of ``z``), Joseph-free Cholesky form."""
+        """Correct every track with its measurement (rows of ``z``): ``K = P H^T S^-1`` by a batched solve."""
         if len(mean) == 0:
             return mean, cov
         z_mean, S = self.project(mean, cov)

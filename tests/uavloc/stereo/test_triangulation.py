@@ -92,3 +92,19 @@ def test_distance_gate_pairs_multiple_targets_and_rejects_ghosts():
     # nothing passes a gate the rays miss by more than
     P0, _, _ = associate_and_triangulate(CAMS[:2], [uv0[:1], uv1[3:]], gate_m=0.05)
     assert len(P0) == 0
+
+
+def test_rig_json_round_trip_and_errors(tmp_path):
+    from uavloc.errors import DataError
+    from uavloc.stereo.rig import load_rig, save_rig
+
+    save_rig(tmp_path / "rig.json", CAMS[:2], {"ptz": {"position": [4, 5, 1.5], "yaw_deg": -90}})
+    cams, d = load_rig(tmp_path / "rig.json")
+    assert [c.name for c in cams] == ["a", "b"] and d["ptz"]["yaw_deg"] == -90
+    np.testing.assert_allclose(cams[1].T_cw, CAMS[1].T_cw)
+    assert cams[0].camera == CAMS[0].camera
+    with pytest.raises(DataError, match="no such rig file"):
+        load_rig(tmp_path / "missing.json")
+    (tmp_path / "bad.json").write_text('{"format": "other"}')
+    with pytest.raises(DataError, match="not a uavloc rig"):
+        load_rig(tmp_path / "bad.json")
