@@ -1,6 +1,6 @@
 """The paper's Table 2 (NOT, TL, ATL, MR, LTMR) for ByteTrack and BoT-SORT on the real Halmstad clips.
 
-    python benchmarks/tracking_halmstad.py [--clips N] [--no-video] [--seed 0] [--detections DIR] [--json out.json]
+    python benchmarks/tracking_halmstad.py [--clips N] [--no-video] [--seed 0] [--detections DIR | --model det.onnx] [--json out.json]
 
 Every single-target clip of ../shared/data/halmstad (a clip whose labels never hold two boxes in a
 frame) is tracked by both trackers. Detections: MOT files from a detector (``--detections DIR`` with
@@ -46,6 +46,20 @@ def frames_of(path: Path):
         yield cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
+def detect_clip(detector, video: Path) -> MotRows:
+    """Run the ONNX detector on every frame (0-based frame numbers, as the Halmstad labels)."""
+    f, b, s, c = [], [], [], []
+    for i, image in enumerate(frames_of(video)):
+        d = detector.detect(image)
+        f.append(np.full(len(d), i))
+        b.append(d.boxes_xyxy.astype(np.float64))
+        s.append(d.scores.astype(np.float64))
+        c.append(d.classes)
+    n = sum(len(x) for x in f)
+    return MotRows(np.concatenate(f).astype(np.int64), -np.ones(n, np.int64), np.concatenate(b).reshape(-1, 4),
+                   np.concatenate(s), np.concatenate(c).astype(int))  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default=str(DATA))
@@ -53,6 +67,10 @@ def main() -> None:
     ap.add_argument("--no-video", action="store_true", help="BoT-SORT without frames (no GMC)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--detections", help="folder of <clip>.txt MOT detection files (1-based frames)")
+    ap.add_argument("--model", help="detector .onnx (uavloc.detect.Detector) run on every video frame")
+    ap.add_argument(
+        "--conf", type=float, default=0.1, help="detector score threshold with --model (keeps the low band)"
+    )
     ap.add_argument("--long-track-frames", type=int, default=30)
     ap.add_argument("--json", help="write per-clip and pooled results here")
     args = ap.parse_args()
@@ -63,6 +81,12 @@ def main() -> None:
     source = (
         f"MOT files in {args.detections}" if args.detections else f"degraded ground truth (seed {args.seed})"
     )
+    detector = None
+    if args.model:
+        from uavloc.detect import Detector
+
+        detector = Detector(args.model, conf_threshold=args.conf)
+        source = f"{detector!r} on the video frames"
     print(f"machine: {machine()}\n{len(clips)} single-target clips, detections: {source}")
     per = {k: [] for k in ("bytetrack", "botsort")}
     pairs = {k: [] for k in per}
@@ -70,7 +94,9 @@ def main() -> None:
     for i, clip in enumerate(clips):
         gt = read_halmstad_labels(root / "labels" / f"{clip}_LABELS.csv")
         size = (320, 256) if clip.startswith("IR_") else (640, 512)
-        if args.detections:
+        if detector is not None:
+            det = detect_clip(detector, root / "videos" / f"{clip}.mp4")
+        elif args.detections:
             d = read_mot(Path(args.detections) / f"{clip}.txt")
             det = MotRows(d.frame - 1, d.ids, d.boxes, d.scores, d.classes)
         else:
