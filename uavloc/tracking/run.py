@@ -15,9 +15,17 @@ __all__ = ["make_tracker", "track_sequence"]
 
 
 def make_tracker(config: ByteTrackConfig | str | dict | None = "bytetrack", encoder=None) -> ByteTracker:
-    """A tracker from a config object, a name ('bytetrack' / 'botsort'), a YAML path or a dict."""
+    """A tracker from a config object, a name ('bytetrack' / 'botsort'), a YAML path or a dict.
+
+    BoT-SORT with ``with_reid: true`` and no ``encoder`` gets the colour-histogram encoder
+    (:class:`uavloc.tracking.appearance.HistogramEncoder`); pass an ONNX ReID callable to replace it.
+    """
     cfg = config if isinstance(config, ByteTrackConfig) else load_tracker_config(config)
     if isinstance(cfg, BotSortConfig):
+        if cfg.with_reid and encoder is None:
+            from uavloc.tracking.appearance import HistogramEncoder
+
+            encoder = HistogramEncoder()
         return BotSortTracker(cfg, encoder=encoder)
     return ByteTracker(cfg)
 

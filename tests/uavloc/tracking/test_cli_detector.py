@@ -47,3 +47,20 @@ def test_track_runs_the_onnx_detector_on_video_frames(tiny_yolo_onnx, shared_dat
     out = capsys.readouterr().out
     assert out.startswith("20 frames")  # every decoded frame went through detect + track
     assert (tmp_path / "t.txt").is_file()
+
+
+def test_stereo_pipeline_runs_the_onnx_detector_on_two_videos(tiny_yolo_onnx, shared_data, tmp_path, capsys):
+    import json
+
+    from uavloc.ptz.arena import Arena
+    from uavloc.stereo.rig import save_rig
+
+    a = _short_clip(shared_data / "halmstad" / "videos" / "IR_DRONE_001.mp4", tmp_path / "a.mp4", frames=10)
+    b = _short_clip(shared_data / "halmstad" / "videos" / "IR_DRONE_002.mp4", tmp_path / "b.mp4", frames=10)
+    arena = Arena()
+    save_rig(tmp_path / "rig.json", arena.cameras, {"ptz": {"position": [4, 5.5, 1.5], "yaw_deg": -90}})
+    rc = main(["track", "--model", str(tiny_yolo_onnx), "--video", str(a), "--video", str(b), "--rig",
+               str(tmp_path / "rig.json"), "--out-dir", str(tmp_path / "out"), "--set", "with_reid=true"])  # fmt: skip
+    assert rc == 0
+    log = [json.loads(x) for x in (tmp_path / "out" / "latency.jsonl").read_text().splitlines()]
+    assert len(log) == 10 and all(len(r["detect_ms"]) == 2 and r["detect_max_ms"] > 0 for r in log)
