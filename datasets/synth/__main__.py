@@ -6,6 +6,7 @@
                                    --seed S [--shard i/n] [--preset synthcity6-test]
     python -m datasets.synth approach --out DIR --region airfield_temperate --frames N [--ir] [--fog]
     python -m datasets.synth preview --sequence DIR [DIR ...] --out sheet.png
+    python -m datasets.synth aerial-targets --out DIR --sequences N --frames F [--terrain-frames T] [--shard i/n]
 
 Add a kind by adding a sub-parser in `build_parser` whose ``run`` callback takes the parsed args.
 """
@@ -65,6 +66,18 @@ def _run_preview(args: argparse.Namespace) -> str:
 
     path = write_preview(args.sequence, args.out, columns=args.columns, thumb=args.thumb)
     return f"preview: {len(args.sequence)} sequence(s) -> {path} ({path.stat().st_size / 1e6:.2f} MB)"
+
+
+def _run_aerial_targets(args: argparse.Namespace) -> str:
+    from datasets.segmap.synth import parse_shard
+    from datasets.synth.aerial_targets import AerialTargetsConfig, write_aerial_targets
+
+    config = AerialTargetsConfig(
+        sequences=args.sequences, frames_per_sequence=args.frames, width=args.width, height=args.height,
+        terrain_frames=args.terrain_frames, ir_fraction=args.ir_fraction, seed=args.seed,
+    )  # fmt: skip
+    folder = write_aerial_targets(args.out, config, parse_shard(args.shard))
+    return f"aerial-targets: {args.sequences} sequences x {args.frames} frames -> {folder}"
 
 
 def _positive(text: str) -> int:
@@ -149,6 +162,18 @@ def build_parser() -> argparse.ArgumentParser:
     prev.add_argument("--columns", type=_positive, default=4, help="frames per condition (default 4)")
     prev.add_argument("--thumb", type=_positive, default=320, help="thumbnail width in px (default 320)")
     prev.set_defaults(run=_run_preview)
+
+    air = kinds.add_parser("aerial-targets", help="small drones/birds/aircraft over sky and terrain (YOLO + COCO)")
+    air.add_argument("--out", required=True, help="output folder (images/, labels/, data.yaml, annotations_*.json)")
+    air.add_argument("--sequences", type=_positive, default=200, help="sequences (split groups), default 200")
+    air.add_argument("--frames", type=_positive, default=5, help="frames per sequence (default 5)")
+    air.add_argument("--width", type=_positive, default=320)
+    air.add_argument("--height", type=_positive, default=256)
+    air.add_argument("--terrain-frames", type=int, default=8, help="world frames rendered as terrain (0: sky only)")
+    air.add_argument("--ir-fraction", type=float, default=0.2, help="fraction of thermal-looking sequences")
+    air.add_argument("--seed", type=int, default=0)
+    air.add_argument("--shard", default=None, help="'i/n': write sequences i, i+n, ... only")
+    air.set_defaults(run=_run_aerial_targets)
     return parser
 
 

@@ -1,0 +1,59 @@
+"""Run by the Ultralytics benchmark environment only (never imported by the project): train YOLOv8n from
+scratch, predict the test images at COCO settings, export ONNX. Arguments: one JSON object (argv[1]).
+
+Offline by construction: YOLO_OFFLINE=1, the model built from the packaged ``yolov8n.yaml``
+(``pretrained=False``), ``amp=False``, ``plots=False``; a TTF font copied to ``$YOLO_CONFIG_DIR/Arial.ttf``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("YOLO_OFFLINE", "1")
+
+
+def main() -> None:
+    args = json.loads(sys.argv[1])
+    from ultralytics import YOLO
+
+    model = YOLO("yolov8n.yaml")
+    start = time.perf_counter()
+    model.train(
+        data=args["data"], epochs=args["epochs"], imgsz=args["image_size"], batch=args["batch"],
+        workers=args["workers"], pretrained=False, amp=False, plots=False, device="cpu",
+        project=args["project"], name="train", exist_ok=True, close_mosaic=args["close_mosaic"], seed=0,
+        optimizer=args.get("optimizer", "auto"), verbose=False,
+    )  # fmt: skip
+    train_s = time.perf_counter() - start
+    best = Path(model.trainer.best if Path(model.trainer.best).is_file() else model.trainer.last)
+    trained = YOLO(str(best))
+    preds = []
+    for line in Path(args["test_list"]).read_text().splitlines():
+        image = line.strip()
+        if not image:
+            continue
+        r = trained.predict(
+            image, imgsz=args["image_size"], conf=0.001, iou=0.7, max_det=300, verbose=False, device="cpu"
+        )[0]
+        b = r.boxes
+        for xyxy, c, s in zip(b.xyxy.tolist(), b.cls.tolist(), b.conf.tolist()):
+            preds.append({"image": image, "class": int(c), "box": xyxy, "score": float(s)})
+    onnx_path = trained.export(
+        format="onnx", imgsz=args["image_size"], dynamic=False, simplify=False, opset=17
+    )
+    out = {
+        "train_seconds": train_s,
+        "epochs": args["epochs"],
+        "best": str(best),
+        "onnx": str(onnx_path),
+        "predictions": preds,
+    }
+    Path(args["out"]).write_text(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
