@@ -19,6 +19,8 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[train,dev]"
+	# TrackEval (HOTA) without its declared deps: they pull the GUI opencv-python over the headless one.
+	$(PY) -m pip install --quiet --no-deps trackeval
 	touch $(STAMP)
 
 venv: $(STAMP)
