@@ -55,6 +55,7 @@ def main() -> None:
     p.add_argument("--skip-ours", action="store_true", help="reuse an existing run of ours")
     p.add_argument("--skip-ultralytics", action="store_true", help="reuse an existing Ultralytics result")
     p.add_argument("--threads", type=int, default=1, help="onnxruntime threads for latency")
+    p.add_argument("--tag", default="", help="suffix of the run and output folder names")
     args = p.parse_args()
 
     from datasets.detect.datamodule import DetectDataModule
@@ -62,9 +63,9 @@ def main() -> None:
     from uavloc.detect import Detector
     from uavloc.detect.evaluate import coco_map
 
-    name = f"bench_ours_{args.modality}" + ("_p2" if args.p2 else "")
+    name = f"bench_ours_{args.modality}" + ("_p2" if args.p2 else "") + args.tag
     root = REPO / "data" / "halmstad" / f"{args.modality}_step{args.frame_step}"
-    bench = REPO / "logs" / "bench" / f"detect_vs_ultralytics_{args.modality}"
+    bench = REPO / "logs" / "bench" / f"detect_vs_ultralytics_{args.modality}{args.tag}"
     bench.mkdir(parents=True, exist_ok=True)
     common = [
         "experiment=detect_halmstad", f"run_name={name}", f"data.source.modality={args.modality}",

@@ -56,6 +56,7 @@ class YoloDetector(nn.Module):
         p2: bool = False,
         reg_max: int = 16,
         image_size: int = 640,
+        bn_momentum: float = 0.03,
     ):
         super().__init__()
         if n_classes is None or int(n_classes) < 1:
@@ -105,6 +106,11 @@ class YoloDetector(nn.Module):
         channels = (c2, c3, c4, c5) if self.p2 else (c3, c4, c5)
         self.head = DetectHead(self.n_classes, channels, self.strides, self.reg_max)
         self.head.init_bias(self.image_size)
+        # YOLOv8 uses 0.03; short schedules want more (running statistics lag fast-moving weights,
+        # and eval-mode outputs are then far from train-mode ones).
+        for module in self.modules():
+            if isinstance(module, nn.BatchNorm2d):
+                module.momentum = float(bn_momentum)
 
     @property
     def stride(self) -> int:

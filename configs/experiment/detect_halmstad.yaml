@@ -15,5 +15,6 @@ trainer:
 model:
   net:
     p2: true
+    bn_momentum: 0.1
   loss:
     center_radius: 1.0

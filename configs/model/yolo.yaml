@@ -14,6 +14,9 @@ net:
   p2: false
   reg_max: 16
   image_size: ${data.image_size}
+  # BatchNorm running-statistics momentum: YOLOv8's 0.03 suits long runs; short runs (CPU) want ~0.1,
+  # otherwise eval-mode (running stats) outputs lag the weights and mAP stays near zero for long.
+  bn_momentum: 0.03
 # AdamW or SGD (torch.optim.SGD with momentum: 0.937, nesterov: true); weight decay is set per group below.
 optimizer:
   _target_: torch.optim.AdamW

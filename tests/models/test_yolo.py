@@ -165,6 +165,13 @@ def test_loss_is_finite_without_targets_and_the_model_overfits_one_batch():
     assert scores[0, best, 0] > 0.3 and box_iou(boxes[0, best][None], targets[:1, 2:]).item() > 0.5
 
 
+def test_batchnorm_momentum_is_configurable():
+    assert {m.momentum for m in tiny().modules() if isinstance(m, torch.nn.BatchNorm2d)} == {0.03}
+    assert {m.momentum for m in tiny(bn_momentum=0.1).modules() if isinstance(m, torch.nn.BatchNorm2d)} == {
+        0.1
+    }
+
+
 def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="scale"):
         YoloDetector(n_classes=2, scale="x")
