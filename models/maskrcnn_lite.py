@@ -343,8 +343,8 @@ def detection_parity(want, got, score_min: float = 0.3, box_iou: float = 0.9, ma
     a = wm[:, 0] > 0.5
     b = gm[best, 0] > 0.5
     inter_m = (a & b).sum(axis=(1, 2))
-    union_m = np.maximum((a | b).sum(axis=(1, 2)), 1)
-    m_iou = inter_m / union_m
+    union_m = (a | b).sum(axis=(1, 2))
+    m_iou = np.where(union_m > 0, inter_m / np.maximum(union_m, 1), 1.0)  # both empty: they agree
     ok = (best_iou >= box_iou) & (m_iou >= mask_iou)
     return {
         "passed": bool(ok.all()),

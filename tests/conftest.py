@@ -175,3 +175,42 @@ def tiny_halmstad_root(tmp_path_factory, shared_data) -> Path:
     root = tmp_path_factory.mktemp("halmstad") / "IR"
     job = HalmstadJob(str(shared_data / "halmstad"), str(root), modality="IR", frame_step=40, max_frames_per_clip=2, max_clips_per_class=3)
     return convert_halmstad(job)
+
+
+# A Mask R-CNN-lite network small enough for a CPU step in about a second (any backbone).
+TINY_MASKRCNN_NET = dict(
+    fpn_channels=32,
+    min_size=96,
+    max_size=128,
+    rpn_pre_nms_top_n_train=64,
+    rpn_post_nms_top_n_train=32,
+    rpn_pre_nms_top_n_test=32,
+    rpn_post_nms_top_n_test=16,
+    rpn_batch_size_per_image=32,
+    box_batch_size_per_image=32,
+    representation_size=64,
+    mask_head_layers=(16,),
+    box_detections_per_img=8,
+    export_size=(72, 96),
+)
+TINY_MASKRCNN = [
+    *(f"model.net.{k}={list(v) if isinstance(v, tuple) else v}".replace(" ", "") for k, v in TINY_MASKRCNN_NET.items()),
+    "model.net.min_size_train=[80,96]",
+    "model.scheduler.warmup_iters=2",
+    "data.batch_size=2",
+    "data.eval_batch_size=2",
+    "data.num_workers=0",
+    "trainer.log_every_n_steps=1",
+    "callbacks.progress_bar=null",
+]
+
+
+@pytest.fixture(scope="session")
+def tiny_indoor_root(tmp_path_factory) -> Path:
+    """Three synthetic indoor rooms, one 1 s mapping flight (5 frames) and 0.1 s of 30 Hz testing, 160x120."""
+    from datasets.synth.indoor import IndoorConfig, write_indoor_dataset
+
+    root = tmp_path_factory.mktemp("indoor") / "tiny"
+    config = IndoorConfig(rooms=3, width=160, height=120, fx=96.5, fy=96.5, mapping_seconds=1.0,
+                          testing_seconds=0.1, min_mask_pixels=20)  # fmt: skip
+    return write_indoor_dataset(root, config)

@@ -75,6 +75,8 @@ def coco_map(ground_truth: dict[str, Any], results: list[dict[str, Any]]) -> dic
     """``{bbox,segm}_{mAP,mAP50,mAP75,mAP_s,mAP_m,mAP_l}`` and ``{bbox,segm}_AP/<class>`` (0..1).
 
     Classes without ground truth in the set are left out of the per-class entries (COCO: -1).
+    Annotation ids are renumbered from 1: pycocotools treats a matched ground truth of id 0 (labelme
+    writes one) as unmatched.
     """
     categories = sorted(ground_truth["categories"], key=lambda c: c["id"])
     gt_cats = {a["category_id"] for a in ground_truth["annotations"]}
@@ -84,6 +86,9 @@ def coco_map(ground_truth: dict[str, Any], results: list[dict[str, Any]]) -> dic
     with contextlib.redirect_stdout(io.StringIO()):
         gt = COCO()
         gt.dataset = copy.deepcopy(ground_truth)
+        for k, ann in enumerate(gt.dataset["annotations"]):  # COCOeval reads a matched gt id 0 as "no match"
+            ann["id"] = k + 1
+            ann.setdefault("iscrowd", 0)
         gt.createIndex()
         dt = gt.loadRes(copy.deepcopy(results))
         metrics: dict[str, float] = {}

@@ -10,25 +10,10 @@ import torch
 from export.onnx_export import export_onnx
 from models import create_model
 from models.maskrcnn_lite import MaskRCNNLite, detection_parity
+from tests.conftest import TINY_MASKRCNN_NET
 from uavloc.model import read_metadata
 
-# Small enough for a CPU step in about a second.
-TINY = dict(
-    class_names=["box", "table", "person"],
-    fpn_channels=32,
-    min_size=96,
-    max_size=128,
-    rpn_pre_nms_top_n_train=64,
-    rpn_post_nms_top_n_train=32,
-    rpn_pre_nms_top_n_test=32,
-    rpn_post_nms_top_n_test=16,
-    rpn_batch_size_per_image=32,
-    box_batch_size_per_image=32,
-    representation_size=64,
-    mask_head_layers=(16,),
-    box_detections_per_img=8,
-    export_size=(72, 96),
-)
+TINY = dict(class_names=["box", "table", "person"], **TINY_MASKRCNN_NET)
 
 
 def _target(h: int, w: int) -> dict[str, torch.Tensor]:

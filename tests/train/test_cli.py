@@ -30,6 +30,13 @@ def _extra_args(experiment: str, request) -> list[str]:
         return [*TINY_DETECT, f"data.root={request.getfixturevalue('tiny_halmstad_root')}"]
     if experiment.startswith("detect"):
         return [*TINY_DETECT, f"data.root={request.getfixturevalue('tiny_detect_synth_root')}"]
+    if experiment.startswith("maskrcnn"):
+        from tests.conftest import TINY_MASKRCNN
+
+        if experiment.startswith("maskrcnn_synth"):
+            root = request.getfixturevalue("tiny_indoor_root")
+            return [*TINY_MASKRCNN, f"data.annotations={root / 'annotations.json'}"]
+        return TINY_MASKRCNN  # maskrcnn_coco: the real labelme sample in ../shared/data
     raise AssertionError(f"add test arguments for the new experiment {experiment}")
 
 

@@ -120,9 +120,6 @@ class InstanceSegTask(BaseTask):
         if accuracy:
             logged["accuracy"] = accuracy[-1]
         self.log_dict_prefixed("train", logged, prog_bar=False, batch_size=len(images))
-        self.log(
-            "train/loss_mask_bar", losses["loss_mask"], prog_bar=True, batch_size=len(images), logger=False
-        )
         return loss
 
     # --- evaluation ---

@@ -1,0 +1,278 @@
+"""Mask R-CNN-lite vs torchvision's ResNet-50 FPN Mask R-CNN, same data and same training budget.
+
+    python benchmarks/maskrcnn_compare.py --stage all        # generate, train, export, score, time
+    python benchmarks/maskrcnn_compare.py --stage train --backbones mobilenet_v3_large_fpn resnet50_fpn
+    python benchmarks/maskrcnn_compare.py --stage report     # score + latency of finished runs
+
+Stages: ``data`` writes the synthetic indoor rooms (`datasets.synth.indoor`) at ``--width x
+--height``; ``train`` runs ``python -m train experiment=maskrcnn_synth`` once per backbone with the
+same steps, batch and schedule (the ResNet-50 reference with torchvision's full heads: FPN 256,
+box head 1024, four 256-channel mask convs; the lite ones with the config's lite heads);
+``report`` exports each best checkpoint (``python -m export``), scores PyTorch and onnxruntime
+segm/bbox mAP on the test rooms with pycocotools (the export parity by mAP), and times the ONNX
+graph on the CPU at 640x480 (a re-export of the same weights with ``min_size 480, max_size 640``).
+The goal of issue 8: lite segm mAP >= 90% of the reference at <= 1/3 of its ONNX CPU latency.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks._common import machine, print_table  # noqa: E402
+
+REFERENCE = "resnet50_fpn"
+FULL_HEADS = [
+    "model.net.fpn_channels=256",
+    "model.net.representation_size=1024",
+    "model.net.mask_head_layers=[256,256,256,256]",
+]
+
+
+def _data_args(a) -> list[str]:
+    return [
+        f"data.annotations={a.data}/annotations.json",
+        f"data.synth.rooms={a.rooms}",
+        f"data.synth.width={a.width}",
+        f"data.synth.height={a.height}",
+        f"data.synth.fx={a.width * 386.0 / 640}",
+        f"data.synth.fy={a.width * 386.0 / 640}",
+        f"data.synth.mapping_seconds={a.seconds}",
+        f"data.synth.min_mask_pixels={max(20, int(80 * a.width / 640))}",
+        f"data.batch_size={a.batch}",
+        f"data.eval_batch_size={a.batch}",
+        "data.num_workers=0",
+    ]
+
+
+def _model_args(a, backbone: str) -> list[str]:
+    short = a.height
+    args = [
+        f"model.net.backbone={backbone}",
+        f"model.net.min_size={short}",
+        f"model.net.max_size={a.width}",
+        f"model.net.min_size_train=[{int(short * 0.85)},{short},{int(short * 1.15)}]",
+        f"model.net.anchor_sizes={a.anchors}",
+        f"model.net.rpn_post_nms_top_n_train={a.proposals}",
+        f"model.net.box_batch_size_per_image={a.roi_batch}",
+        f"model.scheduler.warmup_iters={a.warmup}",
+    ]
+    return args + (FULL_HEADS if backbone == REFERENCE else [])
+
+
+def _run(cmd: list[str], log: Path) -> None:
+    print("$", " ".join(cmd), flush=True)
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "1"}
+    with open(log, "w") as handle:
+        result = subprocess.run(cmd, cwd=ROOT, stdout=handle, stderr=subprocess.STDOUT, env=env)
+    if result.returncode != 0:
+        raise SystemExit(f"failed ({result.returncode}); see {log}")
+
+
+def stage_data(a) -> None:
+    from datasets.synth.indoor import IndoorConfig, write_indoor_dataset
+
+    f = a.width * 386.0 / 640
+    cfg = IndoorConfig(rooms=a.rooms, width=a.width, height=a.height, fx=f, fy=f, mapping_seconds=a.seconds,
+                       min_mask_pixels=max(20, int(80 * a.width / 640)))  # fmt: skip
+    start = time.perf_counter()
+    write_indoor_dataset(a.data, cfg)
+    print(f"data: {a.data} in {time.perf_counter() - start:.0f} s")
+
+
+def _train_cmd(a, backbone: str) -> list[str]:
+    cmd = [sys.executable, "-m", "train", "experiment=maskrcnn_synth", f"run_name=bench_{backbone}",
+           f"paths.log_dir={a.logs}", "overwrite=true", "callbacks.progress_bar=null", f"seed={a.seed}",
+           "++trainer.enable_progress_bar=false", *_data_args(a), *_model_args(a, backbone)]  # fmt: skip
+    if a.max_time:  # equal wall-clock budget, all backbones trained side by side under the same load
+        cmd += [f"++trainer.max_time={a.max_time}", "trainer.max_epochs=1000", "trainer.limit_val_batches=0",
+                "callbacks.model_checkpoint=null", "model.scheduler.milestones=[1000,1001]",
+                "callbacks.last_checkpoint.every_n_train_steps=10", "callbacks.last_checkpoint.every_n_epochs=null"]  # fmt: skip
+    else:  # equal epochs with the 1x step schedule scaled to them
+        cmd += [f"trainer.max_epochs={a.epochs}",
+                f"model.scheduler.milestones=[{int(a.epochs * 2 / 3)},{int(a.epochs * 11 / 12)}]"]  # fmt: skip
+    return ["nice", "-n", "10", *cmd]
+
+
+def stage_train(a) -> None:
+    Path(a.logs).mkdir(parents=True, exist_ok=True)
+    todo = [
+        b
+        for b in a.backbones
+        if a.retrain or not (Path(a.logs) / "train" / f"bench_{b}" / "bench.json").is_file()
+    ]
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "1"}
+    start = time.perf_counter()
+    procs = {}
+    for backbone in todo:
+        print("$", " ".join(_train_cmd(a, backbone)), flush=True)
+        log = open(Path(a.logs) / f"train_{backbone}.log", "w")
+        procs[backbone] = subprocess.Popen(
+            _train_cmd(a, backbone), cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=env
+        )
+        if not a.max_time:  # sequential when the budget is epochs
+            procs[backbone].wait()
+    for backbone, proc in procs.items():
+        if proc.wait() != 0:
+            raise SystemExit(f"{backbone}: training failed; see {a.logs}/train_{backbone}.log")
+        out = Path(a.logs) / "train" / f"bench_{backbone}"
+        metrics = json.loads((out / "metrics.json").read_text())
+        metrics["wall_s"] = time.perf_counter() - start
+        (out / "bench.json").write_text(json.dumps(metrics, indent=2))
+        print(f"{backbone}: done, test segm mAP {metrics['metrics'].get('test/segm_mAP')}")
+
+
+def _onnx_map(onnx_path: Path, a) -> dict[str, float]:
+    """segm/bbox mAP of the ONNX model (the runtime segmenter) on the test split of the data."""
+    from datasets.instseg.coco_eval import coco_map, predictions_to_coco
+    from datasets.instseg.datamodule import InstanceSegDataModule
+    from uavloc.instseg.segmenter import InstanceSegmenter
+
+    dm = InstanceSegDataModule(annotations=f"{a.data}/annotations.json", split="test", num_workers=0)
+    dm.setup()
+    coco, indices = dm.coco("test"), dm._split["test"]
+    seg = InstanceSegmenter(onnx_path, score_threshold=0.0)
+    results, images = [], []
+    for i in indices:
+        rec = coco.images[int(i)]
+        from uavloc.instseg.rgbd_io import read_rgb
+
+        det = seg(read_rgb(rec.path))
+        results += predictions_to_coco(rec.image_id, det.boxes, det.labels + 1, det.scores, det.masks,
+                                       coco.category_ids)  # fmt: skip
+        images.append(rec.image_id)
+    return coco_map(coco.ground_truth(images), results)
+
+
+def _latency(task, a, backbone: str) -> tuple[float, float]:
+    """ONNX CPU latency (median ms, 1 and 2 threads... as configured) at 640x480 of the same weights."""
+    import copy
+
+    import onnxruntime as ort
+
+    from export.onnx_export import export_onnx
+
+    net = copy.deepcopy(task.plain_net).eval()
+    net.detector.transform.min_size = (480,)
+    net.detector.transform.max_size = 640
+    net.export_size = (480, 640)
+    path = Path(a.logs) / "export" / f"bench_{backbone}_640.onnx"
+    export_onnx(net, path)
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = a.threads
+    session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    from uavloc.instseg.rgbd_io import read_rgb
+
+    image = read_rgb(ROOT.parent / "shared" / "data" / "rgbd_frames" / "TUM_color.png")
+    x = (image.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
+    session.run(None, {"image": x})
+    times = []
+    for _ in range(a.repeats):
+        start = time.perf_counter()
+        session.run(None, {"image": x})
+        times.append((time.perf_counter() - start) * 1000)
+    return float(np.median(times)), path.stat().st_size / 1e6
+
+
+def stage_report(a) -> None:
+    from train.checkpoint import load_task
+
+    rows, summary = [], {}
+    for backbone in a.backbones:
+        out = Path(a.logs) / "train" / f"bench_{backbone}"
+        bench = json.loads((out / "bench.json").read_text()) if (out / "bench.json").is_file() else None
+        if bench is None:
+            print(f"{backbone}: not trained yet; run --stage train")
+            continue
+        ckpt = bench["best_checkpoint"] or str(out / "checkpoints" / "last.ckpt")
+        task, _ = load_task(ckpt, expected_family="maskrcnn")
+        onnx_path = Path(a.logs) / "export" / f"bench_{backbone}.onnx"
+        cmd = [sys.executable, "-m", "export", "experiment=maskrcnn_synth", f"run_name=bench_{backbone}",
+               f"paths.log_dir={a.logs}", f"ckpt_path={ckpt}", f"export.path={onnx_path}",
+               *_data_args(a), *_model_args(a, backbone)]  # fmt: skip
+        _run(cmd, Path(a.logs) / f"export_{backbone}.log")
+        onnx_metrics = _onnx_map(onnx_path, a)
+        ms, mb = _latency(task, a, backbone)
+        m = bench["metrics"]
+        row = {
+            "segm_mAP": m.get("test/segm_mAP"), "segm_mAP50": m.get("test/segm_mAP50"),
+            "bbox_mAP": m.get("test/bbox_mAP"), "onnx_segm_mAP": onnx_metrics["segm_mAP"],
+            "onnx_bbox_mAP": onnx_metrics["bbox_mAP"], "latency_ms_640": ms, "onnx_MB": mb,
+            "train_wall_s": bench["wall_s"],
+        }  # fmt: skip
+        summary[backbone] = row
+        rows.append([backbone, *row.values()])
+    print_table(
+        f"Mask R-CNN on synthetic indoor rooms ({a.width}x{a.height}, {a.epochs} epochs, batch {a.batch}); "
+        f"ONNX latency at 640x480, {a.threads} thread(s); {machine()}",
+        [
+            "backbone",
+            "segm mAP",
+            "segm mAP50",
+            "bbox mAP",
+            "ONNX segm mAP",
+            "ONNX bbox mAP",
+            "ms @640",
+            "MB",
+            "train s",
+        ],  # fmt: skip
+        rows,
+    )
+    ref = summary.get(REFERENCE)
+    for backbone, row in summary.items():
+        if ref and backbone != REFERENCE:
+            ratio_map = row["segm_mAP"] / max(ref["segm_mAP"], 1e-9)
+            ratio_ms = row["latency_ms_640"] / ref["latency_ms_640"]
+            print(f"{backbone}: segm mAP {ratio_map:.0%} of {REFERENCE} (goal >= 90%), "
+                  f"latency {ratio_ms:.2f}x (goal <= 0.33x)")  # fmt: skip
+    (Path(a.logs) / "compare.json").write_text(
+        json.dumps({"machine": machine(), "args": vars(a), "rows": summary}, indent=2)
+    )
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--stage", choices=["data", "train", "report", "all"], default="all")
+    p.add_argument(
+        "--backbones", nargs="+", default=["mobilenet_v3_large_fpn", "mobileone_s0_fpn", REFERENCE]
+    )
+    p.add_argument("--data", default=str(ROOT / "data" / "bench" / "indoor_160"))
+    p.add_argument("--logs", default=str(ROOT / "logs" / "bench_maskrcnn"))
+    p.add_argument("--rooms", type=int, default=8)
+    p.add_argument("--seconds", type=float, default=8.0)
+    p.add_argument("--width", type=int, default=160)
+    p.add_argument("--height", type=int, default=120)
+    p.add_argument("--anchors", default="[16,32,64,128,256]")
+    p.add_argument("--proposals", type=int, default=200)
+    p.add_argument("--roi-batch", type=int, default=128)
+    p.add_argument("--warmup", type=int, default=50)
+    p.add_argument("--epochs", type=int, default=6)
+    p.add_argument("--batch", type=int, default=4)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--repeats", type=int, default=10)
+    p.add_argument("--retrain", action="store_true")
+    p.add_argument(
+        "--max-time", default="", help="equal wall budget DD:HH:MM:SS, trained in parallel (else --epochs)"
+    )
+    a = p.parse_args()
+    if a.stage in ("data", "all"):
+        stage_data(a)
+    if a.stage in ("train", "all"):
+        stage_train(a)
+    if a.stage in ("report", "all"):
+        stage_report(a)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,91 @@
+"""`uavloc segment` and the ONNX segmenter: a tiny exported model on a synthetic sequence and a real TUM frame."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from export.onnx_export import export_onnx
+from models.maskrcnn_lite import MaskRCNNLite
+from tests.conftest import TINY_MASKRCNN_NET, TINY_SEGMAP_NET
+from uavloc.cli import main
+from uavloc.errors import ModelFileError
+from uavloc.geometry.camera import PinholeCamera
+from uavloc.instseg.rgbd_io import Intrinsics, read_rgb, write_intrinsics
+from uavloc.instseg.rle import decode
+from uavloc.instseg.segmenter import InstanceSegmenter
+from uavloc.segments.segmappy_io import read_segment_set
+
+CLASSES = ["Box", "Building", "Computer", "Table", "Chair", "People", "Other"]
+
+
+@pytest.fixture(scope="module")
+def tiny_onnx(tmp_path_factory):
+    torch.manual_seed(0)
+    net = MaskRCNNLite(class_names=CLASSES, box_score_thresh=0.0, **TINY_MASKRCNN_NET)
+    for layer in (net.detector.rpn.head.bbox_pred, net.detector.roi_heads.box_predictor.bbox_pred):
+        torch.nn.init.zeros_(layer.weight)  # untrained boxes = anchors: always some detections
+        torch.nn.init.zeros_(layer.bias)
+    logits = net.detector.roi_heads.mask_predictor.mask_fcn_logits
+    torch.nn.init.zeros_(logits.weight)  # masks fill their boxes: segments to extract
+    torch.nn.init.constant_(logits.bias, 4.0)
+    path, _ = export_onnx(net, tmp_path_factory.mktemp("onnx") / "maskrcnn.onnx")
+    return path, net
+
+
+def test_segmenter_matches_pytorch(tiny_onnx, tiny_indoor_root):
+    path, net = tiny_onnx
+    rgb = read_rgb(tiny_indoor_root / "room000_mapping" / "rgb" / "000000.png")
+    seg = InstanceSegmenter(path, score_threshold=0.0)
+    det = seg(rgb)
+    with torch.no_grad():
+        want = net([torch.from_numpy(rgb).permute(2, 0, 1).float() / 255])[0]
+    assert len(det) == len(want["scores"]) > 0 and seg.class_names == CLASSES
+    np.testing.assert_allclose(det.scores, want["scores"].numpy(), atol=1e-4)
+    np.testing.assert_array_equal(det.labels, want["labels"].numpy() - 1)
+    assert det.masks.shape == (len(det), 120, 160) and det.masks.dtype == bool
+    assert det.names[0] in CLASSES
+
+
+def test_segment_sequence(tiny_onnx, tiny_indoor_root, tmp_path, capsys):
+    path, _ = tiny_onnx
+    out = tmp_path / "out"
+    rc = main(["segment", "--model", str(path), "--sequence", str(tiny_indoor_root / "room000_testing"),
+               "--out", str(out), "--score-threshold", "0", "--min-points", "20", "--vis"])  # fmt: skip
+    assert rc == 0
+    assert "3 frames" in capsys.readouterr().out
+    pred = json.loads((out / "predictions.json").read_text())
+    assert pred["class_names"] == CLASSES and len(pred["frames"]) == 3
+    first = pred["frames"][0]["detections"][0]
+    assert decode(first["segmentation"]).shape == (120, 160)
+    segs = read_segment_set(out / "segments")
+    assert segs.n_segments > 0 and segs.manifest["class_names"] == CLASSES
+    assert "People" not in [CLASSES[k] for k in segs.labels]  # dropped as dynamic
+    assert len(list((out / "vis").glob("*.png"))) == 3
+
+
+def test_segment_real_tum_frame(tiny_onnx, shared_data, tmp_path, capsys):
+    path, _ = tiny_onnx
+    k = tmp_path / "tum.json"
+    write_intrinsics(k, Intrinsics(PinholeCamera(640, 480, 525.0, 525.0, 319.5, 239.5), 5000.0))
+    frames = shared_data / "rgbd_frames"
+    rc = main(["segment", "--model", str(path), "--rgb", str(frames / "TUM_color.png"), "--depth",
+               str(frames / "TUM_depth.png"), "--intrinsics", str(k), "--out", str(tmp_path / "o"),
+               "--score-threshold", "0", "--min-points", "50", "--pose", "1,2,3,1,0,0,0"])  # fmt: skip
+    assert rc == 0
+    segs = read_segment_set(tmp_path / "o" / "segments")
+    if segs.n_segments:  # world = camera + (1, 2, 3): depths of 0.5..10 m in front of the camera
+        assert 3.4 < np.median(segs.points[:, 2]) < 13.0
+
+
+def test_wrong_family_and_missing_inputs(tmp_path, capsys):
+    from models.segmap import SegMapNet
+
+    path, _ = export_onnx(SegMapNet(**TINY_SEGMAP_NET), tmp_path / "segmap.onnx")
+    with pytest.raises(ModelFileError, match="'segmap' model, expected 'maskrcnn'"):
+        InstanceSegmenter(path)
+    rc = main(["segment", "--model", str(path), "--out", str(tmp_path / "o")])
+    assert rc == 2 and "pass --sequence" in capsys.readouterr().err

@@ -1,0 +1,74 @@
+"""The exported Mask R-CNN-lite in onnxruntime: one RGB image -> boxes, 0-based labels, scores, masks.
+
+The graph (``python -m export experiment=maskrcnn_*``) resizes and normalises inside, so any image
+size works; this wrapper only converts uint8 HxWx3 to float [1, 3, H, W] in [0, 1], applies the
+score threshold and binarises the mask probabilities. A file of another family is refused.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavloc.errors import InputError
+from uavloc.model import load
+
+FAMILY = "maskrcnn"
+
+
+@dataclass
+class Detections:
+    """One image's instances: boxes [n,4] x1 y1 x2 y2 px, labels [n] 0-based, scores [n], masks [n,H,W] bool."""
+
+    boxes: np.ndarray
+    labels: np.ndarray
+    scores: np.ndarray
+    masks: np.ndarray
+    class_names: list[str]
+
+    def __len__(self) -> int:
+        return len(self.scores)
+
+    @property
+    def names(self) -> list[str]:
+        return [self.class_names[int(k)] for k in self.labels]
+
+
+class InstanceSegmenter:
+    """``InstanceSegmenter("maskrcnn.onnx")(rgb)`` -> `Detections` (score >= ``score_threshold``)."""
+
+    def __init__(
+        self,
+        model_path: str | os.PathLike,
+        score_threshold: float = 0.5,
+        mask_threshold: float = 0.5,
+        providers: Sequence[str] | None = None,
+        intra_op_threads: int | None = None,
+    ):
+        self.model = load(model_path, family=FAMILY, providers=providers, intra_op_threads=intra_op_threads)
+        self.class_names = list(self.model.class_names)
+        self.label_offset = int(self.model.metadata.preprocessing.get("label_offset", 1))
+        self.score_threshold = float(score_threshold)
+        self.mask_threshold = float(mask_threshold)
+
+    def __call__(self, rgb: np.ndarray) -> Detections:
+        rgb = np.asarray(rgb)
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise InputError(f"image must be RGB uint8 [H, W, 3], got {rgb.dtype} {rgb.shape}")
+        if min(rgb.shape[:2]) < 16:
+            raise InputError(
+                f"image of {rgb.shape[1]}x{rgb.shape[0]} px is too small for the detector (>= 16 px)"
+            )
+        x = (rgb.astype(np.float32) * np.float32(1 / 255.0)).transpose(2, 0, 1)[None]
+        out = self.model.run(image=np.ascontiguousarray(x))
+        keep = out["scores"] >= self.score_threshold
+        return Detections(
+            boxes=out["boxes"][keep].astype(np.float64),
+            labels=out["labels"][keep].astype(np.int64) - self.label_offset,
+            scores=out["scores"][keep].astype(np.float64),
+            masks=out["masks"][keep, 0] > self.mask_threshold,
+            class_names=self.class_names,
+        )
