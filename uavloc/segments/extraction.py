@@ -187,9 +187,23 @@ def extract_segments(
     if len(kept) == 0:
         return []
     masks = masks[kept]
-    centres = mask_centres(masks)
+    # one nonzero over the stacked masks: every mask pixel, its instance and (u, v)
+    seg, v, u = np.nonzero(masks)
+    area = np.bincount(seg, minlength=len(kept)).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centres = (
+            np.stack(
+                [
+                    np.bincount(seg, weights=u, minlength=len(kept)),
+                    np.bincount(seg, weights=v, minlength=len(kept)),
+                ],
+                1,
+            )
+            / area[:, None]
+        )
     z_ok = np.isfinite(depth) & (depth >= config.min_depth_m) & (depth <= config.max_depth_m)
-    seg, v, u = np.nonzero(masks & z_ok[None])
+    ok = z_ok[v, u]
+    seg, v, u = seg[ok], v[ok], u[ok]
     counts = np.bincount(seg, minlength=len(kept))
     big = counts >= config.min_points
     if not big.any():
