@@ -46,6 +46,23 @@ def onnx_latency_ms(path: str | Path, size: int, threads: int, repeats: int) -> 
     return statistics.median(times)
 
 
+def decode_ms(anchors: int, classes: int, above: int, repeats: int) -> float:
+    """numpy decode + class-aware NMS of one image's raw outputs with ``above`` candidates over the threshold."""
+    from uavloc.detect import decode
+
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 320, (anchors, 2)).astype(np.float32)
+    boxes = np.concatenate([xy, xy + rng.uniform(2, 40, (anchors, 2)).astype(np.float32)], 1)
+    scores = rng.uniform(0, 0.2, (anchors, classes)).astype(np.float32)
+    scores[rng.choice(anchors, above, replace=False), 0] = rng.uniform(0.25, 1, above)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        decode(boxes, scores, 0.25, 0.6)
+        times.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(times)
+
+
 def torch_complexity(net, size: int) -> tuple[float, float]:
     import torch
     from torch.utils.flop_counter import FlopCounterMode
@@ -81,6 +98,15 @@ def main() -> None:
             rows.append(
                 [Path(path).name, "-", "-", onnx_latency_ms(path, args.size, args.threads, args.repeats)]
             )
+    nms_rows = [
+        [a, n, decode_ms(a, args.classes, n, args.repeats)]
+        for a, n in ((2100, 50), (8500, 300), (8500, 2000))
+    ]
+    print_table(
+        f"numpy decode + NMS per image (conf 0.25, IoU 0.6), median of {args.repeats} ({machine()})",
+        ["anchors", "candidates over threshold", "ms"],
+        nms_rows,
+    )
     print_table(
         f"Detector ONNX latency, {args.size}x{args.size}, batch 1, {args.threads} thread(s), median of {args.repeats} ({machine()})",
         ["model", "params (M)", "GFLOPs", "latency (ms)"],
