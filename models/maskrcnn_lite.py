@@ -287,7 +287,8 @@ class MaskRCNNLite(nn.Module):
     ):
         """Detection-level parity (not bit-for-bit: the in-graph resize shifts boxes slightly).
 
-        Every PyTorch detection with score >= 0.3 (or in the upper half) must have an onnxruntime detection of the same
+        Every PyTorch detection with score >= 0.3 (or in the upper half), whose score ties with no
+        other (tied ones have no defined order), must have an onnxruntime detection of the same
         label with box IoU >= 0.9 and mask IoU >= 0.8; reported in the ParityReport's fields.
         """
         import onnxruntime as ort
@@ -315,6 +316,13 @@ def detection_parity(want, got, score_min: float = 0.3, box_iou: float = 0.9, ma
     gb, gl, gs, gm = got
     # An untrained net scores everything near 1/classes: then the upper half of its detections.
     keep = ws >= min(score_min, float(np.median(ws))) if len(ws) else ws > 0
+    # Detections whose score ties with another's have no defined order: which of them survive NMS
+    # and the top-k cut is arbitrary in either runtime, so they are not compared.
+    if len(ws) > 1:
+        order = np.sort(ws)
+        gaps = np.diff(order)
+        tied_values = order[1:][gaps <= 1e-6]
+        keep &= ~np.isin(ws, np.concatenate([tied_values, order[:-1][gaps <= 1e-6]]))
     wb, wl, wm = wb[keep], wl[keep], wm[keep]
     if len(wb) == 0:
         return {
