@@ -6,6 +6,7 @@
                                    --seed S [--shard i/n] [--preset synthcity6-test]
     python -m datasets.synth approach --out DIR --region airfield_temperate --frames N [--ir] [--fog]
     python -m datasets.synth preview --sequence DIR [DIR ...] --out sheet.png
+    python -m datasets.synth indoor --out DIR --rooms N --mapping-seconds S --testing-seconds S [--shard i/n]
     python -m datasets.synth aerial-targets --out DIR --sequences N --frames F [--terrain-frames T] [--shard i/n]
 
 Add a kind by adding a sub-parser in `build_parser` whose ``run`` callback takes the parsed args.
@@ -78,6 +79,20 @@ def _run_aerial_targets(args: argparse.Namespace) -> str:
     )  # fmt: skip
     folder = write_aerial_targets(args.out, config, parse_shard(args.shard))
     return f"aerial-targets: {args.sequences} sequences x {args.frames} frames -> {folder}"
+
+
+def _run_indoor(args: argparse.Namespace) -> str:
+    from datasets.segmap.synth import parse_shard
+    from datasets.synth.indoor import IndoorConfig, merge_indoor, write_indoor_dataset
+
+    if args.merge:
+        return f"indoor: merged -> {merge_indoor(args.out)}"
+    f = args.width * 386.0 / 640
+    config = IndoorConfig(rooms=args.rooms, seed=args.seed, width=args.width, height=args.height, fx=f, fy=f,
+                          mapping_seconds=args.mapping_seconds, testing_seconds=args.testing_seconds)  # fmt: skip
+    shard = parse_shard(args.shard)
+    folder = write_indoor_dataset(args.out, config, shard)
+    return f"indoor: rooms {shard[0]}::{shard[1]} of {args.rooms} -> {folder}"
 
 
 def _positive(text: str) -> int:
@@ -174,6 +189,18 @@ def build_parser() -> argparse.ArgumentParser:
     air.add_argument("--seed", type=int, default=0)
     air.add_argument("--shard", default=None, help="'i/n': write sequences i, i+n, ... only")
     air.set_defaults(run=_run_aerial_targets)
+
+    ind = kinds.add_parser("indoor", help="RGB-D indoor rooms, 7 classes, COCO RLE (Mask R-CNN-lite)")
+    ind.add_argument("--out", required=True, help="output folder (room flights, annotations.json, manifest)")
+    ind.add_argument("--rooms", type=_positive, default=12, help="rooms (split groups), default 12")
+    ind.add_argument("--mapping-seconds", type=float, default=12.0, help="5 Hz mapping flight per room (s)")
+    ind.add_argument("--testing-seconds", type=float, default=0.0, help="30 Hz testing flight per room (s)")
+    ind.add_argument("--width", type=_positive, default=640)
+    ind.add_argument("--height", type=_positive, default=480)
+    ind.add_argument("--seed", type=int, default=0)
+    ind.add_argument("--shard", default=None, help="'i/n': rooms i, i+n, ... only (merge with --merge after)")
+    ind.add_argument("--merge", action="store_true", help="only merge the finished flights under --out")
+    ind.set_defaults(run=_run_indoor)
     return parser
 
 

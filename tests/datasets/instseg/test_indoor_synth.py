@@ -73,3 +73,15 @@ def test_deterministic(tmp_path):
     stamp = (a / "room000_mapping" / "done.json").stat().st_mtime_ns
     write_indoor_dataset(a, cfg)
     assert (a / "room000_mapping" / "done.json").stat().st_mtime_ns == stamp
+
+
+def test_cli_shards_and_merge(tmp_path):
+    from datasets.synth.__main__ import main
+
+    args = ["indoor", "--out", str(tmp_path / "d"), "--rooms", "2", "--mapping-seconds", "0.4", "--width", "64",
+            "--height", "48"]  # fmt: skip
+    assert main([*args, "--shard", "0/2"]) == 0 and main([*args, "--shard", "1/2"]) == 0
+    assert main(["indoor", "--out", str(tmp_path / "d"), "--merge"]) == 0
+    coco = json.loads((tmp_path / "d" / "annotations.json").read_text())
+    assert {i["sequence"] for i in coco["images"]} == {"room000", "room001"} and len(coco["images"]) == 4
+    assert main([*args, "--shard", "2/2"]) == 2  # a one-line error, not a traceback
