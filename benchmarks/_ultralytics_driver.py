@@ -42,8 +42,9 @@ def main() -> None:
         b = r.boxes
         for xyxy, c, s in zip(b.xyxy.tolist(), b.cls.tolist(), b.conf.tolist()):
             preds.append({"image": image, "class": int(c), "box": xyxy, "score": float(s)})
+    # opset 18: torch 2.14's exporter writes 18 and cannot down-convert Split to 17.
     onnx_path = trained.export(
-        format="onnx", imgsz=args["image_size"], dynamic=False, simplify=False, opset=17
+        format="onnx", imgsz=args["image_size"], dynamic=False, simplify=False, opset=18
     )
     out = {
         "train_seconds": train_s,
