@@ -4,8 +4,8 @@
 
 Every model is exported through the project's one export path (TorchScript exporter, batch 1,
 dynamic size) with test size 480 / max 640 and runs on the real TUM RGB-D colour frame (640x480).
-Untrained weights with the score threshold at 0 make each graph emit its configured maximum of
-detections (the worst case of the mask pasting); the reference is torchvision's builder itself
+Untrained weights with zeroed box regressors (boxes = anchors) and the score threshold at 0 make
+each graph emit its configured maximum of detections (the worst case of the mask pasting); the reference is torchvision's builder itself
 with its defaults (``weights=None, weights_backbone=None``, 1000 RPN proposals, 100 detections).
 Latency does not depend on what the weights learned beyond that count. Prints a table and the
 ratio to the reference (issue 8 goal: <= 1/3).
@@ -31,7 +31,23 @@ CLASSES = ["Box", "Building", "Computer", "Table", "Chair", "People", "Other"]
 REFERENCE = "torchvision_maskrcnn_resnet50_fpn"
 
 
+def _full_detections(net):
+    """Zero the box regressors: boxes = anchors, never degenerate, so every graph keeps its maximum."""
+    import torch
+
+    rpn = net.detector.rpn.head.bbox_pred
+    box = net.detector.roi_heads.box_predictor.bbox_pred
+    for layer in (rpn, box):
+        torch.nn.init.zeros_(layer.weight)
+        torch.nn.init.zeros_(layer.bias)
+    return net.eval()
+
+
 def build(name: str):
+    return _full_detections(_build(name))
+
+
+def _build(name: str):
     import torch
 
     from models.maskrcnn_lite import MaskRCNNLite
