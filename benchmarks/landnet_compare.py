@@ -41,7 +41,7 @@ METHODS = {
 def command(experiment: str, args: argparse.Namespace) -> list[str]:
     h, w = args.image_size
     common = [
-        f"experiment={experiment}", f"run_name=bench_{experiment}", "overwrite=true",
+        f"experiment={experiment}", f"run_name=bench{args.tag}_{experiment}", "overwrite=true",
         f"data.image_size=[{h},{w}]", f"data.batch_size={args.batch_size}", "data.num_workers=1",
         f"trainer.max_epochs={args.epochs}", f"++trainer.max_time=00:00:{args.max_minutes:02d}:00",
         "trainer.log_every_n_steps=10", "callbacks.progress_bar=null", f"model.optimizer.lr={args.lr}",
@@ -75,6 +75,7 @@ def main() -> None:
     ap.add_argument("--posenet-backbone", default="resnet18")
     ap.add_argument("--parallel", type=int, default=1, help="runs at once (each single-threaded)")
     ap.add_argument("--collect-only", action="store_true", help="only tabulate finished runs")
+    ap.add_argument("--tag", default="", help="run names are bench<tag>_<experiment>")
     ap.add_argument("extra", nargs="*", help="more key=value overrides for every run")
     args = ap.parse_args()
     experiments = [e for e in args.methods.split(",") if e]
@@ -86,11 +87,11 @@ def main() -> None:
         running: list[tuple[str, subprocess.Popen, float, object]] = []
         logs = ROOT / "logs" / "benchmarks"
         logs.mkdir(parents=True, exist_ok=True)
-        first = True
+        first = not (ROOT / "data" / "synth" / "landing_seed0").is_dir()  # let one run generate the data
         while pending or running:
             while pending and len(running) < (1 if first else max(args.parallel, 1)):
                 e = pending.pop(0)
-                fh = open(logs / f"landnet_compare_{e}.log", "w")
+                fh = open(logs / f"landnet_compare{args.tag}_{e}.log", "w")
                 running.append(
                     (
                         e,
@@ -113,7 +114,7 @@ def main() -> None:
                     print(f"{e}: exit {proc.returncode} after {walls[e] / 60:.1f} min", flush=True)
     overall, bands, info = {}, {}, []
     for e in experiments:
-        run = ROOT / "logs" / "train" / f"bench_{e}"
+        run = ROOT / "logs" / "train" / f"bench{args.tag}_{e}"
         path = run / "landnet_results.json"
         if not path.is_file():
             print(f"{e}: no results ({path} missing; see logs/benchmarks/landnet_compare_{e}.log)")
@@ -127,7 +128,7 @@ def main() -> None:
             else {}
         )
         info.append(
-            f"- {name}: val best rmse_position_m {m.get('val/rmse_position_m', float('nan')):.1f}, wall {walls.get(e, float('nan')) / 60:.1f} min"
+            f"- {name}: last-epoch val rmse_position_m {m.get('val/rmse_position_m', float('nan')):.1f}, wall {walls.get(e, float('nan')) / 60:.1f} min"
         )
     h, w = args.image_size
     text = (
@@ -138,7 +139,7 @@ def main() -> None:
         f"## By flight height (Table 4 layout)\n\n{table4_markdown(bands)}\n" + "\n".join(info) + "\n"
     )
     print(text)
-    write_text_atomic(ROOT / "logs" / "benchmarks" / "landnet_compare.md", text)
+    write_text_atomic(ROOT / "logs" / "benchmarks" / f"landnet_compare{args.tag}.md", text)
 
 
 if __name__ == "__main__":
