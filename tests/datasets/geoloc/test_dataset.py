@@ -61,3 +61,21 @@ def test_datamodule_splits_by_region(three_regions):
     assert "tuscany" not in {Sequence.open(p).region for p in p2["train"] + p2["val"]}
     batch = next(iter(dm.train_dataloader()))
     assert batch["query"].shape[0] == 2
+
+
+def test_world_generated_on_first_use_then_loaded_by_forked_workers(tmp_path):
+    """Generation renders; workers forked after it must still open their own EGL context (no deadlock)."""
+    dm = GeoLocDataModule(
+        root=str(tmp_path / "world"),
+        synthesize_if_missing=True,
+        synth=dict(regions="swiss_midland,tuscany,iowa_grid", conditions="sunny", altitudes_m=[200], frames=2,
+                   width=64, height=48, map_size_m=512, dsm_res_m=4.0, ortho_res_m=2.0, vehicles=0, people=0),
+        test_regions=["iowa_grid"], batch_size=2, num_workers=1, persistent_workers=False,
+    )  # fmt: skip
+    dm.prepare_data()
+    assert len(find_sequences(tmp_path / "world")) == 3
+    dm.setup("fit")
+    loader = dm.train_dataloader()
+    loader.timeout = 120  # a deadlocked worker fails the test instead of hanging it
+    batch = next(iter(loader))
+    assert batch["reference_depth"].shape[-2:] == (48, 64) and torch.all(torch.isfinite(batch["T_cw"]))
