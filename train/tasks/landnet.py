@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from train.tasks.base import BaseTask
+from uavloc.errors import ConfigError
 from uavloc.io_atomic import write_json_atomic, write_text_atomic
 from uavloc.landing.metrics import BANDS, aircraft_errors, band_rmse, table3_markdown, table4_markdown
 from uavloc.landing.pose import T_rc_from_outputs, aircraft_T_rb
@@ -56,6 +57,15 @@ class LandNetTask(BaseTask):
         self._eval: dict[str, list[torch.Tensor]] = defaultdict(list)
         self.eval_figures: dict[str, Any] = {}
         self.last_results: dict[str, Any] = {}
+
+    def setup(self, stage: str) -> None:
+        """Refuse data of another image size than the network's (e.g. eval without the training override)."""
+        dm = getattr(self.trainer, "datamodule", None) if self._trainer is not None else None
+        want, got = tuple(self.plain_net.image_size), tuple(getattr(dm, "image_size", ()) or ())
+        if got and got != want:
+            raise ConfigError(
+                f"data.image_size={list(got)} but the network takes {list(want)}: pass data.image_size=[{want[0]},{want[1]}]"
+            )
 
     def losses(self, out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         net = self.plain_net
