@@ -97,6 +97,11 @@ class DelayedFusion:
     def t(self) -> float:
         return self.ekf.t
 
+    @property
+    def oldest_time(self) -> float:
+        """Capture time of the oldest measurement the buffer can still take (inf while empty)."""
+        return self._times[0] if self._times else float("inf")
+
     def add_imu(self, t: float, gyro: np.ndarray, accel: np.ndarray) -> None:
         """Propagate to ``t`` with the previous reading, then hold this one."""
         gyro = np.asarray(gyro, dtype=np.float64)

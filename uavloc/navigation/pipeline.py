@@ -103,7 +103,12 @@ class Navigator:
                 uv = frame.centres_px[m.local]
             else:
                 uv = self.camera.project(local.centroids_c[m.local])[0]
-            sol = solve_segment_pnp(points_w, uv, self.camera.K, cfg.pnp, np.asarray(self.camera.dist))
+            # the matched 3D points carry ~landmark_sigma_m of error: its size in the image at their depth
+            z = float(np.median(local.centroids_c[m.local, 2]))
+            sigma_px = max(cfg.pnp.sigma_px, self.camera.fx * cfg.landmark_sigma_m / max(z, 0.1))
+            sol = solve_segment_pnp(
+                points_w, uv, self.camera.K, cfg.pnp, np.asarray(self.camera.dist), sigma_px
+            )
             row.update(pnp_inliers=int(sol.inliers.sum()), pnp_rms_px=sol.rms_px)
             if sol.T_cw is not None:
                 p, R, cov = body_pose_covariance(sol.cov_delta, sol.T_cw, self.T_bc)
@@ -218,8 +223,8 @@ def run_navigation(
     start = time.perf_counter()
     frame_time = 0.0
     for i in range(n):
-        while j < len(order) and arrivals[j] <= t_imu[i]:
-            if frames[order[j]].t >= navigator.fusion._times[0]:
+        while i > 0 and j < len(order) and arrivals[j] <= t_imu[i]:
+            if frames[order[j]].t >= navigator.fusion.oldest_time:  # older: before the run started
                 f0 = time.perf_counter()
                 rows.append(navigator.add_frame(frames[order[j]]))
                 frame_time += time.perf_counter() - f0

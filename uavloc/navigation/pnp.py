@@ -52,8 +52,12 @@ def _project_jac(X_c: np.ndarray, K: np.ndarray) -> np.ndarray:
 
 
 def solve_segment_pnp(points_w: np.ndarray, uv: np.ndarray, K: np.ndarray, cfg: PnPConfig = PnPConfig(),
-                      dist: np.ndarray | None = None, T_cw_prior: np.ndarray | None = None) -> SegmentPnP:  # fmt: skip
-    """Camera pose from ``points_w`` [M,3] world <-> ``uv`` [M,2] pixels (M >= ``cfg.min_matches``)."""
+                      dist: np.ndarray | None = None, sigma_px: float | None = None) -> SegmentPnP:  # fmt: skip
+    """Camera pose from ``points_w`` [M,3] world <-> ``uv`` [M,2] pixels (M >= ``cfg.min_matches``).
+
+    The covariance uses ``max(sigma_px or cfg.sigma_px, rms)`` pixels of noise per point; pass the
+    image-space equivalent of the 3D points' error as ``sigma_px`` when that dominates.
+    """
     points_w = np.asarray(points_w, dtype=np.float64).reshape(-1, 3)
     uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
     m = len(points_w)
@@ -89,7 +93,7 @@ def solve_segment_pnp(points_w: np.ndarray, uv: np.ndarray, K: np.ndarray, cfg: 
     JtJ = J.T @ J
     if np.linalg.cond(JtJ) > 1e12:
         return SegmentPnP(None, inliers, rms, None, "degenerate geometry")
-    sigma = max(cfg.sigma_px, rms)
+    sigma = max(cfg.sigma_px if sigma_px is None else sigma_px, rms)
     return SegmentPnP(T, inliers, rms, sigma**2 * np.linalg.inv(JtJ))
 
 
