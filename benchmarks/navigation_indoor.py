@@ -1,0 +1,183 @@
+"""The segment loop on rendered indoor flights (the Mask R-CNN-lite issue's generator,
+``datasets/synth/indoor.py``): mapping flight -> global map, testing flight at 30 Hz + synthetic
+200 Hz IMU -> EKF trajectory (issue 9, "Synthetic indoor flights").
+
+    python benchmarks/navigation_indoor.py [--model segmap.onnx] [--maskrcnn maskrcnn.onnx] [--seconds 20]
+
+Masks: the ground-truth instance masks of the generator (``annotations.json``) unless ``--maskrcnn``
+gives an exported Mask R-CNN-lite; segments then come from ``uavloc.segments.extraction`` (thesis
+settings: People dropped, 900 raw points, 5 cm voxels). The IMU is synthesised from the testing
+flight's poses (camera = body with the forward mount, ADIS16448 noise). Descriptors: eigenvalue
+features and, with --model, the SegMap CNN. Centroid modes as in navigation_synthetic.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks._common import machine, print_table  # noqa: E402
+from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
+from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
+from uavloc.navigation.config import NavigationConfig  # noqa: E402
+from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
+from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
+from uavloc.navigation.maps import build_global_map  # noqa: E402
+from uavloc.navigation.pipeline import Navigator, run_navigation  # noqa: E402
+from uavloc.navigation.synthetic_scene import T_BC_FORWARD  # noqa: E402
+from uavloc.segments.eigen_features import eigen_features  # noqa: E402
+
+
+def gt_masks(seq: Path):
+    """name -> (masks, labels 0-based, scores, instance ids) from the sequence's COCO RLE file."""
+    from pycocotools import mask as mask_utils
+
+    coco = json.loads((seq / "annotations.json").read_text())
+    by_image: dict[int, list] = {}
+    for a in coco["annotations"]:
+        by_image.setdefault(a["image_id"], []).append(a)
+    out = {}
+    for im in coco["images"]:
+        anns = by_image.get(im["id"], [])
+        name = Path(im["file_name"]).stem
+        if not anns:
+            out[name] = (
+                np.zeros((0, im["height"], im["width"]), bool),
+                np.zeros(0, int),
+                np.zeros(0),
+                np.zeros(0, int),
+            )
+            continue
+        masks = np.stack([mask_utils.decode(a["segmentation"]).astype(bool) for a in anns])
+        out[name] = (masks, np.array([a["category_id"] - 1 for a in anns]), np.ones(len(anns)),
+                     np.array([a.get("instance_id", -1) for a in anns]))  # fmt: skip
+    return out
+
+
+def segment_flight(seq: Path, maskrcnn: str | None):
+    items, camera, scale = read_rgbd_sequence(seq)
+    if maskrcnn:
+        front = SegmentFrontEnd.from_onnx(maskrcnn, camera)
+    else:
+        table = gt_masks(seq)
+        names = [c["name"] for c in json.loads((seq / "annotations.json").read_text())["categories"]]
+        front = SegmentFrontEnd(None, camera, class_names=names)  # names: People is dropped (dynamic)
+    frames = []
+    for it in items:
+        if not maskrcnn:
+            front.masks = lambda rgb, r=table[it.name]: r
+        rgb, depth = load_rgbd(it, scale)
+        frames.append(front(rgb, depth, it.t, it.T_wc))
+    return frames, camera
+
+
+def describe(frames, kind):
+    codes = np.random.default_rng(0).standard_normal((4096, 16))
+    for f in frames:
+        if kind == "oracle":  # per-instance code + noise: isolates geometry from descriptor quality
+            f.descriptors = (
+                codes[f.instance_ids % 4096]
+                + 0.05 * np.random.default_rng(len(f)).standard_normal((len(f), 16))
+            ).astype(np.float32)
+            continue
+        if len(f) == 0:
+            f.descriptors = np.zeros((0, 7 if kind == "eigen" else kind.descriptor_dim), np.float32)
+            continue
+        elif kind == "eigen":
+            f.descriptors = np.nan_to_num(eigen_features(f.points, f.seg_index, len(f))).astype(np.float32)
+        else:
+            f.descriptors = kind.describe(f.segments())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--root", default="data/nav_indoor")
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--mapping-seconds", type=float, default=24.0)
+    ap.add_argument("--room-seed", type=int, default=0)
+    ap.add_argument("--model", help="segmap .onnx")
+    ap.add_argument("--maskrcnn", help="maskrcnn .onnx (default: ground-truth masks)")
+    ap.add_argument("--plots", help="folder for Fig. 3.20-3.23 style plots of the first run")
+    args = ap.parse_args()
+    from datasets.synth.indoor import IndoorConfig, write_indoor_dataset
+
+    print(f"machine: {machine()}")
+    root = Path(args.root)
+    cfg = IndoorConfig(
+        rooms=1, seed=args.room_seed, mapping_seconds=args.mapping_seconds, testing_seconds=args.seconds
+    )
+    start = time.perf_counter()
+    write_indoor_dataset(root, cfg)  # resumable: an existing flight is kept
+    print(f"indoor room rendered/loaded in {time.perf_counter() - start:.1f} s")
+    mapping, camera = segment_flight(root / "room000_mapping", args.maskrcnn)
+    testing, _ = segment_flight(root / "room000_testing", args.maskrcnn)
+    T_wc = np.stack([f.T_wc for f in testing])
+    t = np.array([f.t for f in testing])
+    T_wb = T_wc @ invert(T_BC_FORWARD)
+    traj = Trajectory(t, T_wb[:, :3, 3], matrix_to_quat(T_wb[:, :3, :3]))
+    imu, truth, _ = synthesize_imu(traj, rate_hz=200.0, seed=1)
+    t_imu = imu.seconds()
+    for f in testing:
+        f.T_wc = None  # the navigator must not see the poses
+    print(f"mapping: {len(mapping)} frames, {sum(len(f) for f in mapping)} segments; testing: {len(testing)} frames, "
+          f"{np.mean([len(f) for f in testing]):.1f} segments/frame; IMU {len(imu)} samples")  # fmt: skip
+    kinds: dict[str, object] = {"oracle": "oracle", "eigen": "eigen"}
+    if args.model:
+        from uavloc.segments.descriptor import SegmentDescriber
+
+        kinds["segmap"] = SegmentDescriber(args.model)
+    rows, first = [], True
+    for name, kind in kinds.items():
+        d0 = time.perf_counter()
+        describe(mapping, kind)
+        describe(testing, kind)
+        desc_s = (time.perf_counter() - d0) / (len(mapping) + len(testing))
+        gmap = build_global_map(mapping)
+        n_obs = sum(len(f) for f in testing)
+        for mode in ("nn", "nn, no PnP", "none"):
+            if mode == "nn":
+                cfg_nav = NavigationConfig()
+            elif mode == "nn, no PnP":  # centroid (landmark) updates only, also with >= 4 matches
+                cfg_nav = NavigationConfig(use_pnp=False)
+            else:
+                cfg_nav = NavigationConfig(centroid_refinement="none", pnp_image_point="mask_centre", pose_sigma_floor_m=0.25,
+                                           pose_sigma_floor_deg=3.0, landmark_sigma_m=0.3)  # fmt: skip
+            nav = Navigator(gmap, camera, T_BC_FORWARD, cfg_nav)
+            nav.initialize(0.0, truth.p[0], truth.v[0], truth.q[0])
+            res = run_navigation(nav, imu, t_imu, testing)
+            e = trajectory_errors(t_imu, res.p, res.q, truth)
+            dg = res.diagnostics
+            n_match, n_corr = sum(r["n_matches"] for r in dg), sum(r["n_correct"] for r in dg)
+            ge4 = [r for r in dg if r["n_matches"] >= 4]
+            rows.append([name, mode, len(gmap), f"{n_corr / max(n_match, 1):.3f}", f"{n_corr / max(n_obs, 1):.3f}",
+                         f"{np.mean([r['kind'] == 'pose' for r in ge4]) if ge4 else float('nan'):.3f}",
+                         f"{np.mean([r['accepted'] for r in dg]):.3f}", e["position_rmse_m"],
+                         *[f"{v:.3f}" for v in e["position_rmse_axis_m"]], e["attitude_rmse_deg"], e["max_position_error_m"],
+                         f"{len(dg) / res.stats['wall_s']:.0f}", f"{1.0 / desc_s:.0f}"])  # fmt: skip
+            if first and args.plots:
+                from uavloc.navigation.outputs import plot_run
+
+                p_dr, _ = dead_reckoning(imu, t_imu, truth.p[0], truth.v[0], truth.q[0])
+                print("plots:", ", ".join(map(str, plot_run(args.plots, res, truth.p, p_dr))))
+                first = False
+    p_dr, q_dr = dead_reckoning(imu, t_imu, truth.p[0], truth.v[0], truth.q[0])
+    dr = trajectory_errors(t_imu, p_dr, q_dr, truth)
+    print_table(
+        f"Rendered indoor room, {args.seconds:.0f} s testing flight at 30 Hz, {'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks "
+        f"(IMU only: RMSE {dr['position_rmse_m']:.2f} m, final {dr['final_position_error_m']:.2f} m)",
+        ["descriptor", "centroids", "map segs", "match prec", "match recall", "PnP success", "accepted", "pos RMSE m",
+         "x", "y", "z", "att RMSE deg", "max err m", "loop frames/s", "descriptor frames/s"],
+        rows,
+    )  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
