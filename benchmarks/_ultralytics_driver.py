@@ -20,7 +20,17 @@ def main() -> None:
     args = json.loads(sys.argv[1])
     from ultralytics import YOLO
 
-    model = YOLO("yolov8n.yaml")
+    model_yaml = "yolov8n.yaml"
+    if args.get("width"):  # YOLOv8n depth with another width (the same shape as ours at that width)
+        import yaml
+        from ultralytics.utils import ROOT
+
+        spec = yaml.safe_load((ROOT / "cfg" / "models" / "v8" / "yolov8.yaml").read_text())
+        spec["scales"] = {"n": [0.33, float(args["width"]), 1024]}
+        Path(args["project"]).mkdir(parents=True, exist_ok=True)
+        model_yaml = str(Path(args["project"]) / "yolov8n.yaml")  # the 'n' in the name selects the scale
+        Path(model_yaml).write_text(yaml.safe_dump(spec))
+    model = YOLO(model_yaml)
     start = time.perf_counter()
     model.train(
         data=args["data"], epochs=args["epochs"], imgsz=args["image_size"], batch=args["batch"],

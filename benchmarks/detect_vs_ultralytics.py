@@ -56,6 +56,13 @@ def main() -> None:
     p.add_argument("--skip-ultralytics", action="store_true", help="reuse an existing Ultralytics result")
     p.add_argument("--threads", type=int, default=1, help="onnxruntime threads for latency")
     p.add_argument("--tag", default="", help="suffix of the run and output folder names")
+    p.add_argument(
+        "--width", type=float, default=None, help="width multiple of both models (default: n = 0.25)"
+    )
+    p.add_argument(
+        "--ours-run", default=None, help="run name of ours (default bench_ours_<modality>[_p2]<tag>)"
+    )
+    p.add_argument("--ours-overrides", nargs="*", default=[], help="extra key=value for our training run")
     args = p.parse_args()
 
     from datasets.detect.datamodule import DetectDataModule
@@ -63,7 +70,7 @@ def main() -> None:
     from uavloc.detect import Detector
     from uavloc.detect.evaluate import coco_map
 
-    name = f"bench_ours_{args.modality}" + ("_p2" if args.p2 else "") + args.tag
+    name = args.ours_run or f"bench_ours_{args.modality}" + ("_p2" if args.p2 else "") + args.tag
     root = REPO / "data" / "halmstad" / f"{args.modality}_step{args.frame_step}"
     bench = REPO / "logs" / "bench" / f"detect_vs_ultralytics_{args.modality}{args.tag}"
     bench.mkdir(parents=True, exist_ok=True)
@@ -79,7 +86,8 @@ def main() -> None:
             [sys.executable, "-m", "train", *common, f"model.net.p2={str(args.p2).lower()}",
              f"trainer.max_epochs={args.epochs}", f"data.augment.close_mosaic={args.close_mosaic}",
              f"data.batch_size={args.batch}", f"data.num_workers={args.workers}", "model.warmup_epochs=0.5",
-             "model.warmup_min_steps=10", "overwrite=true", "test=false", "callbacks.progress_bar=null"],
+             "model.warmup_min_steps=10", "overwrite=true", "test=false", "callbacks.progress_bar=null",
+             *([f"model.net.width_multiple={args.width}"] if args.width else []), *args.ours_overrides],
             env,
         )  # fmt: skip
 
@@ -104,7 +112,7 @@ def main() -> None:
         driver_args = {
             "data": str(bench / "data.yaml"), "epochs": args.epochs, "image_size": args.image_size, "batch": args.batch,
             "workers": args.workers, "project": str(bench / "ultralytics_runs"), "close_mosaic": args.close_mosaic,
-            "test_list": str(bench / "test.txt"), "out": str(ultra_json),
+            "test_list": str(bench / "test.txt"), "out": str(ultra_json), "width": args.width,
         }  # fmt: skip
         _run(
             [
