@@ -202,7 +202,7 @@ def stage_report(a) -> None:
                *_data_args(a), *_model_args(a, backbone)]  # fmt: skip
         _run(cmd, Path(a.logs) / f"export_{backbone}.log")
         onnx_metrics = _onnx_map(onnx_path, a)
-        ms, mb = _latency(task, a, backbone)
+        ms, mb = _latency(task, a, backbone) if a.latency else (float("nan"), float("nan"))
         m = bench["metrics"]
         row = {
             "segm_mAP": m.get("test/segm_mAP"), "segm_mAP50": m.get("test/segm_mAP50"),
@@ -262,6 +262,7 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--repeats", type=int, default=10)
     p.add_argument("--retrain", action="store_true")
+    p.add_argument("--no-latency", dest="latency", action="store_false", help="skip the 640x480 re-export timing")
     p.add_argument(
         "--max-time", default="", help="equal wall budget DD:HH:MM:SS, trained in parallel (else --epochs)"
     )
