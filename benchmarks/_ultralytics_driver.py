@@ -18,6 +18,10 @@ os.environ.setdefault("YOLO_OFFLINE", "1")
 
 def main() -> None:
     args = json.loads(sys.argv[1])
+    import numpy as np
+
+    if not hasattr(np, "trapz"):  # numpy 2 removed it; Ultralytics 8.3.40's AP integration calls it
+        setattr(np, "trapz", np.trapezoid)  # noqa: B010
     from ultralytics import YOLO
 
     model_yaml = "yolov8n.yaml"
@@ -36,7 +40,7 @@ def main() -> None:
         data=args["data"], epochs=args["epochs"], imgsz=args["image_size"], batch=args["batch"],
         workers=args["workers"], pretrained=False, amp=False, plots=False, device="cpu",
         project=args["project"], name="train", exist_ok=True, close_mosaic=args["close_mosaic"], seed=0,
-        optimizer=args.get("optimizer", "auto"), verbose=False,
+        optimizer=args.get("optimizer", "auto"), val=bool(args.get("val", True)), verbose=False,
     )  # fmt: skip
     train_s = time.perf_counter() - start
     best = Path(model.trainer.best if Path(model.trainer.best).is_file() else model.trainer.last)

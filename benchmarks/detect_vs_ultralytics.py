@@ -57,6 +57,9 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=1, help="onnxruntime threads for latency")
     p.add_argument("--tag", default="", help="suffix of the run and output folder names")
     p.add_argument(
+        "--ultralytics-no-val", action="store_true", help="skip Ultralytics' per-epoch val (last weights)"
+    )
+    p.add_argument(
         "--width", type=float, default=None, help="width multiple of both models (default: n = 0.25)"
     )
     p.add_argument(
@@ -113,6 +116,7 @@ def main() -> None:
             "data": str(bench / "data.yaml"), "epochs": args.epochs, "image_size": args.image_size, "batch": args.batch,
             "workers": args.workers, "project": str(bench / "ultralytics_runs"), "close_mosaic": args.close_mosaic,
             "test_list": str(bench / "test.txt"), "out": str(ultra_json), "width": args.width,
+            "val": not args.ultralytics_no_val,
         }  # fmt: skip
         _run(
             [
