@@ -262,7 +262,9 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--repeats", type=int, default=10)
     p.add_argument("--retrain", action="store_true")
-    p.add_argument("--no-latency", dest="latency", action="store_false", help="skip the 640x480 re-export timing")
+    p.add_argument(
+        "--no-latency", dest="latency", action="store_false", help="skip the 640x480 re-export timing"
+    )
     p.add_argument(
         "--max-time", default="", help="equal wall budget DD:HH:MM:SS, trained in parallel (else --epochs)"
     )
