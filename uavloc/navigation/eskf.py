@@ -305,8 +305,15 @@ class ErrorStateEKF:
         sig = np.broadcast_to(np.asarray(sigma_m, dtype=np.float64), (m,)) if np.ndim(sigma_m) <= 1 else None
         if sig is None:
             raise InputError("sigma_m must be one sigma or one per point (metres)")
+        # gate each point on its own first (3 dof): one wrong match must not sink or corrupt the rest
+        S = H @ s.P[None] @ np.swapaxes(H, 1, 2) + np.eye(3) * (sig**2)[:, None, None]
+        d2 = np.einsum("mi,mi->m", y, np.linalg.solve(S, y[..., None])[..., 0])
+        keep = d2 <= self.gate(3)
+        if not keep.any():
+            return UpdateResult(kind, False, float(d2.min()), self.gate(3), 3, y.ravel())
+        y, H, sig = y[keep], H[keep], sig[keep]
         R_meas = np.diag(np.repeat(sig**2, 3))
-        return self.update(y.ravel(), H.reshape(3 * m, N_ERR), R_meas, kind)
+        return self.update(y.ravel(), H.reshape(-1, N_ERR), R_meas, kind)
 
     def update_pose(
         self, p_meas: np.ndarray, R_meas_wb: np.ndarray, cov: np.ndarray, kind: str = "pose"

@@ -125,6 +125,15 @@ class Navigator:
             p = np.mean(points_w - lever_b @ pred.R.T, axis=0)
             row.update(kind="landmarks", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
         result = self.fusion.add_measurement(measurement)
+        if result is not None and not result.accepted and row["kind"] == "pose":
+            # PnP pose gated out (e.g. a wrong match among few): fall back to the per-point-gated centroids
+            lever_b = local.centroids_c[m.local] @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
+            fallback = LandmarkMeasurement(frame.t, points_w, lever_b, cfg.landmark_sigma_m)
+            result = self.fusion.add_measurement(fallback)
+            if result is not None:
+                measurement = fallback
+                p = np.mean(points_w - lever_b @ pred.R.T, axis=0)
+                row.update(kind="pose->landmarks", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
         if result is not None:
             row.update(accepted=bool(result.accepted), mahalanobis2=result.mahalanobis2, gate=result.gate)
         row["_measurement"] = measurement

@@ -166,3 +166,19 @@ def test_late_and_out_of_order_measurements_equal_on_time_fusion(euroc):
     pred = fusion.state_at(ekf.t - 0.1)
     assert abs(pred.t - (ekf.t - 0.1)) < 1e-12 and ekf.state.t == late.t
     assert np.allclose(quat_to_matrix(late.q), late.R)
+
+
+def test_landmark_update_gates_each_point_on_its_own():
+    ekf, rng = _filter(5)
+    s = ekf.state
+    lever = rng.normal(0, 1.0, (4, 3))
+    pts = s.p + lever @ s.R.T + rng.normal(0, 0.01, (4, 3))
+    ref = ErrorStateEKF(EkfNoise())
+    ref.restore(ekf.snapshot())
+    ref.update_points(pts[:3], lever[:3], 0.05)
+    bad = pts.copy()
+    bad[3] += [3.0, 0.0, 0.0]  # a wrong match 3 m off
+    res = ekf.update_points(bad, lever, 0.05)
+    assert res.accepted and res.dof == 9  # the three good points only
+    np.testing.assert_allclose(ekf.state.p, ref.state.p, atol=1e-12)
+    np.testing.assert_allclose(ekf.state.P, ref.state.P, atol=1e-14)
