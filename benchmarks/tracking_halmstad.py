@@ -64,6 +64,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default=str(DATA))
     ap.add_argument("--clips", type=int, default=0, help="first N single-target clips (0 = all)")
+    ap.add_argument(
+        "--clips-from",
+        help="a YOLO split list (e.g. data/halmstad/IR_step5/test.txt): only the clips it names (held-out clips)",
+    )
     ap.add_argument("--no-video", action="store_true", help="BoT-SORT without frames (no GMC)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--detections", help="folder of <clip>.txt MOT detection files (1-based frames)")
@@ -76,6 +80,13 @@ def main() -> None:
     args = ap.parse_args()
     root = Path(args.data)
     clips = single_target_clips(root)
+    if args.clips_from:
+        named = {
+            Path(line.strip()).parent.name
+            for line in Path(args.clips_from).read_text().splitlines()
+            if line.strip()
+        }
+        clips = [c for c in clips if c in named]
     if args.clips:
         clips = clips[: args.clips]
     source = (
