@@ -136,7 +136,11 @@ def tiny_landing_root(tmp_path_factory) -> Path:
     from datasets.landing.dataset import synthesize_approaches
 
     root = tmp_path_factory.mktemp("landing") / "tiny"
-    world = {"size_m": [2048.0, 512.0], "dsm_res_m": 4.0, "ortho": {"res_m": 2.0, "band_rows": 128, "margin_m": 32}}
+    world = {
+        "size_m": [2048.0, 512.0],
+        "dsm_res_m": 4.0,
+        "ortho": {"res_m": 2.0, "band_rows": 128, "margin_m": 32},
+    }
     synthesize_approaches(
         str(root), approaches=3, frames=4, width=80, height=64, start_ft=120.0, align_ft=60.0, world=world,
         ir_every=3, log=None,
@@ -163,7 +167,9 @@ def tiny_detect_synth_root(tmp_path_factory) -> Path:
     from datasets.synth.aerial_targets import AerialTargetsConfig, write_aerial_targets
 
     root = tmp_path_factory.mktemp("aerial") / "tiny"
-    config = AerialTargetsConfig(sequences=12, frames_per_sequence=2, width=96, height=80, terrain_frames=0, size_px=(4, 20))
+    config = AerialTargetsConfig(
+        sequences=12, frames_per_sequence=2, width=96, height=80, terrain_frames=0, size_px=(4, 20)
+    )
     return write_aerial_targets(root, config)
 
 
@@ -173,7 +179,14 @@ def tiny_halmstad_root(tmp_path_factory, shared_data) -> Path:
     from datasets.detect.halmstad import HalmstadJob, convert_halmstad
 
     root = tmp_path_factory.mktemp("halmstad") / "IR"
-    job = HalmstadJob(str(shared_data / "halmstad"), str(root), modality="IR", frame_step=40, max_frames_per_clip=2, max_clips_per_class=3)
+    job = HalmstadJob(
+        str(shared_data / "halmstad"),
+        str(root),
+        modality="IR",
+        frame_step=40,
+        max_frames_per_clip=2,
+        max_clips_per_class=3,
+    )
     return convert_halmstad(job)
 
 
@@ -194,7 +207,10 @@ TINY_MASKRCNN_NET = dict(
     export_size=(72, 96),
 )
 TINY_MASKRCNN = [
-    *(f"model.net.{k}={list(v) if isinstance(v, tuple) else v}".replace(" ", "") for k, v in TINY_MASKRCNN_NET.items()),
+    *(
+        f"model.net.{k}={list(v) if isinstance(v, tuple) else v}".replace(" ", "")
+        for k, v in TINY_MASKRCNN_NET.items()
+    ),
     "model.net.min_size_train=[80,96]",
     "model.scheduler.warmup_iters=2",
     "data.batch_size=2",

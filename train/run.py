@@ -134,7 +134,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     task, checkpoint = load_task(ckpt_path, expected_family=family_of_task(family))
     for key, value in (cfg.get("task_overrides") or {}).items():  # evaluation-only switches (baselines ...)
         if key not in task.hparams:
-            raise ConfigError(f"task_overrides.{key}: the task has no such setting; valid: {', '.join(sorted(task.hparams))}")
+            raise ConfigError(
+                f"task_overrides.{key}: the task has no such setting; valid: {', '.join(sorted(task.hparams))}"
+            )
         task.hparams[key] = OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
     saved_model_cfg = OmegaConf.create(checkpoint["uavloc"]["config"]["model"])
     with open_dict(cfg):

@@ -10,7 +10,16 @@ from uavloc import __version__
 from uavloc.errors import UavlocError
 
 # Each entry: module with ``add_parser(subparsers)`` that sets ``func`` on its parser.
-COMMAND_MODULES = ("uavloc.segments.cli", "uavloc.model_cli", "uavloc.localization.cli", "uavloc.landing.cli", "uavloc.navigation.cli", "uavloc.detect.cli", "uavloc.tracking.cli", "uavloc.instseg.cli")
+COMMAND_MODULES = (
+    "uavloc.segments.cli",
+    "uavloc.model_cli",
+    "uavloc.localization.cli",
+    "uavloc.landing.cli",
+    "uavloc.navigation.cli",
+    "uavloc.detect.cli",
+    "uavloc.tracking.cli",
+    "uavloc.instseg.cli",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

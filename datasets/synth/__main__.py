@@ -178,13 +178,19 @@ def build_parser() -> argparse.ArgumentParser:
     prev.add_argument("--thumb", type=_positive, default=320, help="thumbnail width in px (default 320)")
     prev.set_defaults(run=_run_preview)
 
-    air = kinds.add_parser("aerial-targets", help="small drones/birds/aircraft over sky and terrain (YOLO + COCO)")
-    air.add_argument("--out", required=True, help="output folder (images/, labels/, data.yaml, annotations_*.json)")
+    air = kinds.add_parser(
+        "aerial-targets", help="small drones/birds/aircraft over sky and terrain (YOLO + COCO)"
+    )
+    air.add_argument(
+        "--out", required=True, help="output folder (images/, labels/, data.yaml, annotations_*.json)"
+    )
     air.add_argument("--sequences", type=_positive, default=200, help="sequences (split groups), default 200")
     air.add_argument("--frames", type=_positive, default=5, help="frames per sequence (default 5)")
     air.add_argument("--width", type=_positive, default=320)
     air.add_argument("--height", type=_positive, default=256)
-    air.add_argument("--terrain-frames", type=int, default=8, help="world frames rendered as terrain (0: sky only)")
+    air.add_argument(
+        "--terrain-frames", type=int, default=8, help="world frames rendered as terrain (0: sky only)"
+    )
     air.add_argument("--ir-fraction", type=float, default=0.2, help="fraction of thermal-looking sequences")
     air.add_argument("--seed", type=int, default=0)
     air.add_argument("--shard", default=None, help="'i/n': write sequences i, i+n, ... only")

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from uavloc.sequence.reader import Sequence
 from uavloc.errors import DataError
 from uavloc.geometry import invert, split_pose
+from uavloc.sequence.reader import Sequence
 
 CONDITION_ORDER = ("clean", "sunny", "cloudy", "sunset", "night", "fog", "rain", "snow")
 
