@@ -61,6 +61,7 @@ class GroupSplitDataModule(pl.LightningDataModule):
         num_workers: int = 0,
         pin_memory: bool = False,
         persistent_workers: bool = True,
+        multiprocessing_context: str | None = None,
         split: str = "test",
         split_fractions: Sequence[float] = (0.7, 0.15, 0.15),
         split_seed: int = 0,
@@ -76,6 +77,9 @@ class GroupSplitDataModule(pl.LightningDataModule):
         self.num_workers = int(num_workers)
         self.pin_memory = bool(pin_memory)
         self.persistent_workers = bool(persistent_workers)
+        # "spawn" for datasets that open GL/EGL contexts: a forked worker inherits the parent's driver
+        # threads (after any render in the parent) and hangs when it opens its own context.
+        self.multiprocessing_context = multiprocessing_context
         self.split = split
         self.split_fractions = tuple(split_fractions)
         self.split_seed = int(split_seed)
@@ -105,6 +109,7 @@ class GroupSplitDataModule(pl.LightningDataModule):
             num_workers=self.num_workers,
             pin_memory=self.pin_memory,
             persistent_workers=self.persistent_workers and self.num_workers > 0,
+            multiprocessing_context=self.multiprocessing_context if self.num_workers > 0 else None,
             collate_fn=passthrough_collate if batched else None,
         )
 

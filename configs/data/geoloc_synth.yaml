@@ -38,4 +38,6 @@ eval_batch_size: 4
 num_workers: 1
 pin_memory: false
 persistent_workers: true
+# Workers render with EGL: spawn them (a forked worker inherits the parent's GL driver threads and hangs).
+multiprocessing_context: spawn
 seed: ${seed}

@@ -87,6 +87,10 @@ class GeoLocPairs(Dataset):
     def __len__(self) -> int:
         return len(self.index)
 
+    def __getstate__(self) -> dict[str, Any]:
+        # Workers (spawned) open their own renderer and scenes; GL objects never cross processes.
+        return {**self.__dict__, "_renderer": None, "_scenes": {}}
+
     def _scene(self, seq: Sequence):
         rel = seq.manifest.get(self.map_folder)
         if rel is None:
@@ -148,7 +152,11 @@ def _generate_world(root: str, synth: dict[str, Any]) -> None:
 
 
 class GeoLocDataModule(GroupSplitDataModule):
-    """Sequences under ``root`` split by region (``split_groups``), or by explicit ``test_regions``."""
+    """Sequences under ``root`` split by region (``split_groups``), or by explicit ``test_regions``.
+
+    Workers are spawned, not forked, by default: every sample is rendered with EGL (see
+    ``GroupSplitDataModule.multiprocessing_context``).
+    """
 
     def __init__(
         self,
@@ -160,6 +168,7 @@ class GeoLocDataModule(GroupSplitDataModule):
         synth: dict[str, Any] | None = None,
         **kw: Any,
     ):
+        kw.setdefault("multiprocessing_context", "spawn")
         super().__init__(**kw)
         self.root = root
         self.synthesize_if_missing = synthesize_if_missing

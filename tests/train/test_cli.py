@@ -18,7 +18,12 @@ def _extra_args(experiment: str, request) -> list[str]:
     if experiment.startswith("segmap"):
         return [*TINY_SEGMAP, f"data.root={request.getfixturevalue('tiny_segment_root')}"]
     if experiment.startswith("pilot"):
-        return [*TINY_PILOT, f"data.root={request.getfixturevalue('tiny_world_root')}"]
+        # Three tiny regions: split them train/val/test (pilot_demo names a test region of its own world).
+        return [
+            *TINY_PILOT,
+            f"data.root={request.getfixturevalue('tiny_world_root')}",
+            "data.test_regions=null",
+        ]
     if experiment.startswith(("landnet", "posenet")):
         from tests.conftest import TINY_LANDING, TINY_LANDNET, TINY_POSENET
 

@@ -63,8 +63,9 @@ def test_datamodule_splits_by_region(three_regions):
     assert batch["query"].shape[0] == 2
 
 
-def test_world_generated_on_first_use_then_loaded_by_forked_workers(tmp_path):
-    """Generation renders; workers forked after it must still open their own EGL context (no deadlock)."""
+def test_world_generated_on_first_use_then_loaded_by_workers(tmp_path):
+    """Generation renders (here, and in earlier tests of this process); workers must still open their own
+    EGL context without hanging (they are spawned: a forked one inherits the GL driver threads)."""
     dm = GeoLocDataModule(
         root=str(tmp_path / "world"),
         synthesize_if_missing=True,
