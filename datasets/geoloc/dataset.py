@@ -145,12 +145,6 @@ class GeoLocPairs(Dataset):
         }
 
 
-def _generate_world(root: str, synth: dict[str, Any]) -> None:
-    from datasets.synth.generate import run_world, world_job
-
-    run_world(world_job(root, **synth))
-
-
 class GeoLocDataModule(GroupSplitDataModule):
     """Sequences under ``root`` split by region (``split_groups``), or by explicit ``test_regions``.
 
@@ -188,20 +182,9 @@ class GeoLocDataModule(GroupSplitDataModule):
                 f"data.root={self.root}: no complete sequences there; point data.root at a sequence folder or "
                 f"generate one with `python -m datasets.synth world --out {self.root}`"
             )
-        # In a spawned child: rendering here would leave Mesa's threads in this process, and the
-        # DataLoader workers forked from it afterwards deadlock when they open their own EGL context.
-        import multiprocessing
+        from datasets.synth.generate import run_world, world_job
 
-        child = multiprocessing.get_context("spawn").Process(
-            target=_generate_world, args=(str(self.root), dict(self.synth)), name="uavloc-world"
-        )
-        child.start()
-        child.join()
-        if child.exitcode != 0 or not find_sequences(self.root):
-            raise DataError(
-                f"data.root={self.root}: generating the synthetic world failed (exit {child.exitcode}); "
-                f"run `python -m datasets.synth world --out {self.root}` to see why"
-            )
+        run_world(world_job(str(self.root), **self.synth))
 
     def setup(self, stage: str | None = None) -> None:
         self.prepare_data()

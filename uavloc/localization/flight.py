@@ -217,10 +217,8 @@ class FlightTracker:
                 if frame.error or not row.accepted:
                     log.info("frame %s rejected: %s", frame.name, row.reason)
                 published.append(row)
-                snap = ConstantVelocity(motion.max_gap_s, motion.damping)
-                snap._t, snap._T = motion._t, motion._T  # immutable tuples: a cheap copy
                 with cond:
-                    motion_snapshots.append(snap)
+                    motion_snapshots.append(motion.copy())
                     cond.notify_all()
         finally:
             stop.set()

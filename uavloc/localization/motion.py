@@ -23,6 +23,12 @@ class ConstantVelocity:
     _t: tuple[float, float] | None = None
     _T: tuple[np.ndarray, np.ndarray] | None = None
 
+    def copy(self) -> ConstantVelocity:
+        """An independent snapshot (the stored poses are never modified in place, so sharing is safe)."""
+        snap = ConstantVelocity(self.max_gap_s, self.damping)
+        snap._t, snap._T = self._t, self._T
+        return snap
+
     def reset(self) -> None:
         self._t = self._T = None
 
