@@ -1,4 +1,4 @@
-"""``uavloc info <model.onnx>``: print what an exported model is and expects."""
+"""``uavloc info <model.onnx>`` (what an exported model is and expects) and ``uavloc quantize`` (int8 copy)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("model", help="an .onnx file written by `python -m export`")
     parser.add_argument("--json", action="store_true", help="print the metadata as JSON")
     parser.set_defaults(func=run)
+
+    q = sub.add_parser("quantize", help="write an int8 copy of a PiLoT extractor for faster CPU inference")
+    q.add_argument("--model", required=True, help="float .onnx written by `python -m export`")
+    q.add_argument("--out", required=True, help="where to write the int8 .onnx")
+    q.add_argument(
+        "--calibration", nargs="+", required=True,
+        help="sequence folders, image folders or images like the ones you will fly",
+    )  # fmt: skip
+    q.add_argument("--width", type=int, default=256, help="working width to calibrate at (px)")
+    q.add_argument("--count", type=int, default=32, help="calibration frames (spread over the sources)")
+    q.add_argument("--min-cosine", type=float, default=0.95, help="refuse below this feature agreement")
+    q.set_defaults(func=quantize)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,4 +44,18 @@ def run(args: argparse.Namespace) -> int:
         print(f"  preprocessing: {json.dumps(meta.preprocessing, sort_keys=True)}")
     if meta.parity:
         print(f"  parity vs PyTorch: max_abs {meta.parity.get('max_abs')}")
+    return 0
+
+
+def quantize(args: argparse.Namespace) -> int:
+    from uavloc.quantize import calibration_images, quantize_model
+
+    images = calibration_images(args.calibration, args.width, count=args.count)
+    scores = quantize_model(args.model, args.out, images, min_cosine=args.min_cosine)
+    print(
+        f"wrote {args.out} (int8, calibrated on {len(images)} frames at {images[0].shape[1]}x{images[0].shape[0]})"
+    )
+    for name, value in scores.items():
+        kind = "cosine to float" if name.startswith("features") else "mean |diff| to float"
+        print(f"  {name}: {kind} {value:.4f}")
     return 0

@@ -18,7 +18,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -26,7 +26,7 @@ import numpy as np
 from uavloc.errors import UavlocError
 from uavloc.geometry import PinholeCamera
 from uavloc.localization.extractor import FeatureExtractor, Pyramid
-from uavloc.localization.localizer import FrameLocalizer, LocalizerConfig
+from uavloc.localization.localizer import FrameLocalizer, LocalizerConfig, PreparedReference
 from uavloc.localization.motion import ConstantVelocity
 from uavloc.localization.targets import STATUS_REASONS, lift_pixels
 from uavloc.localization.working_size import to_working
@@ -47,6 +47,15 @@ class FlightConfig:
     lost_after: int = 5  # consecutive rejections that count as one tracking loss
     render_timeout_s: float = 60.0  # a render slower than this is reported as failed, never awaited forever
     default_fps: float = 10.0  # frame rate assumed when the sequence has no timestamps
+    # A reference render serves up to this many consecutive queries (1 = render every frame, as the
+    # paper). Its anchors are 3D points, so an older reference stays valid while the view overlaps;
+    # it is re-rendered earlier when the prediction moves or turns past the limits below, or after a
+    # rejected frame. Rendering is the costliest stage on a CPU (llvmpipe), so this buys most speed.
+    reference_every: int = 1
+    reference_max_shift_m: float = 25.0
+    reference_max_turn_deg: float = 8.0
+    # Extract query features in a third thread, ahead of the solve (they do not depend on the pose).
+    prefetch_queries: bool = True
 
 
 @dataclass
@@ -89,9 +98,18 @@ class _Reference:
     T_ref: np.ndarray
     rgb: np.ndarray | None
     depth: np.ndarray | None
-    pyramid: Pyramid | None
+    prepared: PreparedReference | None
     error: str
     render_ms: float
+    extract_ms: float
+    reused: bool = False
+
+
+@dataclass
+class _Query:
+    index: int
+    pyramid: Pyramid | None
+    started: float  # perf_counter when its extraction began: the frame's arrival for the latency
     extract_ms: float
 
 
@@ -128,33 +146,50 @@ class FlightTracker:
         cfg = self.config
         lag = max(1, int(cfg.lag))
         published: list[FrameRow] = []
-        motion_snapshots: list[ConstantVelocity] = []  # model state after each frame
+        snapshots: list[tuple[ConstantVelocity, bool]] = []  # (motion model, accepted) after each frame
         cond = threading.Condition()
         references: queue.Queue[_Reference | BaseException] = queue.Queue(maxsize=max(1, cfg.queue_size))
+        queries: queue.Queue[_Query | BaseException] = queue.Queue(maxsize=max(1, cfg.queue_size))
         stop = threading.Event()
 
-        def snapshot_for(i: int) -> ConstantVelocity | None:
-            """Motion model after frame ``i - lag`` (None before that frame exists)."""
+        def snapshot_for(i: int) -> tuple[ConstantVelocity, bool] | None:
+            """Motion model and acceptance after frame ``i - lag`` (None before that frame exists)."""
             j = i - lag
             if j < 0:
                 return None
             with cond:
-                while len(motion_snapshots) <= j and not stop.is_set():
+                while len(snapshots) <= j and not stop.is_set():
                     cond.wait(0.1)
-                return motion_snapshots[j] if len(motion_snapshots) > j else None
+                return snapshots[j] if len(snapshots) > j else None
+
+        def put(q: queue.Queue, item: Any) -> None:
+            while not stop.is_set():
+                try:
+                    q.put(item, timeout=0.1)
+                    return
+                except queue.Full:
+                    continue
 
         def render_worker() -> None:
             try:
                 render = self.make_render()
+                last: _Reference | None = None
                 for frame in frames:
                     if stop.is_set():
                         return
-                    model = snapshot_for(frame.index)
+                    snap = snapshot_for(frame.index)
                     if stop.is_set():
                         return
+                    model = snap[0] if snap is not None else None
                     T_ref = T_init if model is None or not model.ready else model.predict(frame.timestamp)
+                    if last is not None and self._reuse(last, frame.index, T_ref, snap):
+                        put(
+                            references,
+                            replace(last, index=frame.index, render_ms=0.0, extract_ms=0.0, reused=True),
+                        )
+                        continue
                     t0 = time.perf_counter()
-                    rgb = depth = pyramid = None
+                    rgb = depth = prepared = None
                     error = ""
                     try:
                         out = render(self.camera, T_ref)
@@ -167,44 +202,48 @@ class FlightTracker:
                             error = "reference render is empty (the map does not cover this view)"
                         else:
                             pyramid = self.extractor([rgb])[0]
+                            prepared = self.localizer.prepare(pyramid, rgb, depth, self.camera, T_ref)
                     t2 = time.perf_counter()
                     item = _Reference(
-                        frame.index, T_ref, rgb, depth, pyramid, error, (t1 - t0) * 1e3, (t2 - t1) * 1e3
+                        frame.index, T_ref, rgb, depth, prepared, error, (t1 - t0) * 1e3, (t2 - t1) * 1e3
                     )
-                    while not stop.is_set():
-                        try:
-                            references.put(item, timeout=0.1)
-                            break
-                        except queue.Full:
-                            continue
+                    last = item if not error else None
+                    put(references, item)
             except BaseException as exc:  # surfaced in the caller's thread
                 references.put(exc)
 
-        thread = threading.Thread(target=render_worker, name="uavloc-render", daemon=True)
-        thread.start()
+        def query_worker() -> None:
+            try:
+                for frame in frames:
+                    if stop.is_set():
+                        return
+                    put(queries, self._extract_query(frame))
+            except BaseException as exc:
+                queries.put(exc)
+
+        threads = [threading.Thread(target=render_worker, name="uavloc-render", daemon=True)]
+        if cfg.prefetch_queries:
+            threads.append(threading.Thread(target=query_worker, name="uavloc-features", daemon=True))
+        for thread in threads:
+            thread.start()
         motion = ConstantVelocity()
         rejects, losses = 0, 0
         try:
             for frame in frames:
+                query = None if cfg.prefetch_queries else self._extract_query(frame)
                 t_wait = time.perf_counter()
-                try:
-                    ref = references.get(timeout=cfg.render_timeout_s)
-                except queue.Empty:
-                    raise UavlocError(
-                        f"frame {frame.name}: no reference render within {cfg.render_timeout_s:g} s; "
-                        "the renderer is stuck (raise FlightConfig.render_timeout_s for a slow renderer)"
-                    ) from None
-                if isinstance(ref, BaseException):
-                    raise ref
-                if ref.index != frame.index:  # cannot happen with one ordered queue; never emit out of order
-                    raise RuntimeError(f"reference {ref.index} arrived for frame {frame.index}")
+                ref = self._take(references, frame, "reference render", "the renderer is stuck")
+                if query is None:
+                    query = self._take(queries, frame, "query features", "the feature extractor is stuck")
                 wait_ms = (time.perf_counter() - t_wait) * 1e3
-                row = self._localize(frame, ref, motion, T_init, rejects > 0 or frame.index == 0)
+                row = self._localize(frame, query, ref, motion, T_init, rejects > 0 or frame.index == 0)
                 row.timings_ms.update(
                     wait_ms=wait_ms,
                     render_ms=ref.render_ms,
                     extract_ref_ms=ref.extract_ms,
-                    latency_ms=(time.perf_counter() - t_wait) * 1e3,  # frame handed in -> pose out
+                    extract_query_ms=query.extract_ms,
+                    reference_reused=float(ref.reused),
+                    latency_ms=(time.perf_counter() - query.started) * 1e3,  # frame handed in -> pose out
                 )
                 if row.accepted:
                     motion.update(frame.timestamp, row.T_cw)
@@ -218,35 +257,74 @@ class FlightTracker:
                     log.info("frame %s rejected: %s", frame.name, row.reason)
                 published.append(row)
                 with cond:
-                    motion_snapshots.append(motion.copy())
+                    snapshots.append((motion.copy(), row.accepted))
                     cond.notify_all()
         finally:
             stop.set()
             with cond:
                 cond.notify_all()
-            thread.join(timeout=5.0)
+            for thread in threads:
+                thread.join(timeout=5.0)
         self.tracking_losses = losses
         return published
 
+    def _take(self, q: queue.Queue, frame: Frame, what: str, stuck: str) -> Any:
+        """The next item of a worker's queue, which must be ``frame``'s (outputs never reorder)."""
+        timeout = self.config.render_timeout_s
+        try:
+            item = q.get(timeout=timeout)
+        except queue.Empty:
+            raise UavlocError(
+                f"frame {frame.name}: no {what} within {timeout:g} s; {stuck} "
+                "(raise FlightConfig.render_timeout_s for a slow machine)"
+            ) from None
+        if isinstance(item, BaseException):
+            raise item
+        if item.index != frame.index:  # cannot happen with ordered queues; never emit out of order
+            raise RuntimeError(f"{what} {item.index} arrived for frame {frame.index}")
+        return item
+
+    def _reuse(
+        self, last: _Reference, index: int, T_pred: np.ndarray, snap: tuple[ConstantVelocity, bool] | None
+    ) -> bool:
+        """Whether the last reference may serve frame ``index`` instead of a new render."""
+        cfg = self.config
+        if index - last.index >= max(1, int(cfg.reference_every)) or snap is None or not snap[1]:
+            return False  # too old, no estimate yet, or the frame it would follow was rejected
+        shift = float(np.linalg.norm(_centre(T_pred) - _centre(last.T_ref)))
+        return (
+            shift <= cfg.reference_max_shift_m
+            and _rotation_deg(T_pred, last.T_ref) <= cfg.reference_max_turn_deg
+        )
+
+    def _extract_query(self, frame: Frame) -> _Query:
+        t0 = time.perf_counter()
+        pyramid = None
+        if frame.image is not None and not frame.error:
+            pyramid = self.extractor([to_working(frame.image, self.camera)])[0]
+        return _Query(frame.index, pyramid, t0, (time.perf_counter() - t0) * 1e3)
+
     # ----------------------------------------------------------------- one frame
     def _localize(
-        self, frame: Frame, ref: _Reference, motion: ConstantVelocity, T_init: np.ndarray, wide: bool
+        self,
+        frame: Frame,
+        query: _Query,
+        ref: _Reference,
+        motion: ConstantVelocity,
+        T_init: np.ndarray,
+        wide: bool,
     ) -> FrameRow:
         cfg = self.config
         T_pred = motion.predict(frame.timestamp) if motion.ready else T_init
         base = dict(index=frame.index, name=frame.name, timestamp=frame.timestamp, wide_search=wide)
-        if frame.image is None or frame.error:
+        if query.pyramid is None:
             return FrameRow(**base, T_cw=T_pred, accepted=False, reason=frame.error or "no image", cost=np.inf,
                             valid_fraction=0.0, T_ref=ref.T_ref)  # fmt: skip
         if ref.error:
             return FrameRow(**base, T_cw=T_pred, accepted=False, reason=ref.error, cost=np.inf, valid_fraction=0.0,
                             T_ref=ref.T_ref)  # fmt: skip
-        t0 = time.perf_counter()
-        query = self.extractor([to_working(frame.image, self.camera)])[0]
         t1 = time.perf_counter()
-        est = self.localizer.localize(
-            query, ref.pyramid, ref.rgb, ref.depth, self.camera, ref.T_ref, T_pred, wide
-        )
+        est = self.localizer.solve(query.pyramid, ref.prepared, T_pred, wide)
         t2 = time.perf_counter()
         reason = est.reason
         if est.accepted and motion.ready:
@@ -267,11 +345,7 @@ class FlightTracker:
             reason=reason,
             cost=est.cost,
             valid_fraction=est.valid_fraction,
-            timings_ms={
-                "extract_query_ms": (t1 - t0) * 1e3,
-                "lm_ms": (t2 - t1) * 1e3,
-                "targets_ms": (t3 - t2) * 1e3,
-            },
+            timings_ms={"lm_ms": (t2 - t1) * 1e3, "targets_ms": (t3 - t2) * 1e3},
             T_ref=ref.T_ref,
             **lifted,
         )

@@ -106,6 +106,16 @@ class FrameEstimate:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+@dataclass
+class PreparedReference:
+    """What a reference render contributes to every solve against it (``anchors`` None: no depth)."""
+
+    T_ref: np.ndarray
+    origin: np.ndarray | None  # anchors are stored relative to their mean, for conditioning
+    anchors: np.ndarray | None  # [M,3] float32
+    levels: list[tuple[np.ndarray, np.ndarray, np.ndarray]]  # per level: features [M,C], confidence [M], k
+
+
 class FrameLocalizer:
     """Align a query feature pyramid to a reference render's pyramid, starting around ``T_prior``."""
 
@@ -124,6 +134,73 @@ class FrameLocalizer:
         )
         self.rng = np.random.default_rng(config.seed)
 
+    def prepare(
+        self,
+        reference: Pyramid,
+        ref_image: np.ndarray,
+        ref_depth: np.ndarray,
+        camera: PinholeCamera,
+        T_ref: np.ndarray,
+    ) -> PreparedReference:
+        """Anchors with depth and the reference features at them: once per reference render.
+
+        Separate from :meth:`solve` so the render thread does it, and a reference reused for several
+        queries (``FlightConfig.reference_every``) is prepared only once.
+        """
+        cfg = self.config
+        if len(reference) != len(self.strides):
+            raise InputError(f"pyramids need {len(self.strides)} levels, got {len(reference)}")
+        weights = gradient_magnitude(ref_image) if cfg.texture_weighted_anchors else None
+        anchors_w, _ = sample_anchors(ref_depth, camera.K, T_ref, cfg.n_anchors, self.rng, weights)
+        if len(anchors_w) == 0:
+            return PreparedReference(T_ref, None, None, [])
+        origin = anchors_w.mean(0)
+        anchors = anchors_w - origin
+        T_ref_c = recenter_pose(T_ref, origin)
+        points_ref = anchors @ T_ref_c[:3, :3].T + T_ref_c[:3, 3]
+        inv_z = 1.0 / np.maximum(points_ref[:, 2], 1e-6)
+        levels = []
+        for (fr, cr), stride in zip(reference, self.strides):
+            k = level_intrinsics(camera, stride)
+            uv = np.stack(
+                [k[0] * points_ref[:, 0] * inv_z + k[2], k[1] * points_ref[:, 1] * inv_z + k[3]], -1
+            )
+            maps = np.concatenate([fr, cr[..., None]], -1)
+            ref, _ = sample_maps(maps, uv.astype(np.float32))
+            levels.append((np.ascontiguousarray(ref[:, :-1]), np.ascontiguousarray(ref[:, -1]), k))
+        return PreparedReference(T_ref, origin, anchors.astype(np.float32), levels)
+
+    def solve(
+        self, query: Pyramid, prepared: PreparedReference, T_prior: np.ndarray, wide: bool = False
+    ) -> FrameEstimate:
+        """Pose of the query against a prepared reference, starting around ``T_prior``."""
+        cfg = self.config
+        if len(query) != len(self.strides):
+            raise InputError(f"pyramids need {len(self.strides)} levels, got {len(query)}")
+        if prepared.anchors is None:
+            return FrameEstimate(
+                T_prior, float("inf"), 0.0, False, "reference render has no depth (off the map?)"
+            )
+        origin = prepared.origin
+        T_init = recenter_pose(cfg.hypotheses(T_prior, wide), origin)
+        levels = [
+            LevelMaps(fq, cq, f_ref, c_ref, k) for (fq, cq), (f_ref, c_ref, k) in zip(query, prepared.levels)
+        ]
+        result = self.lm.run(levels, prepared.anchors, T_init)
+        T_cw = uncenter_pose(result.T_cw, origin)
+        reason = ""
+        if not np.isfinite(result.cost):
+            reason = "too few anchors project into the query"
+        elif result.valid_fraction < cfg.min_accept_fraction:
+            reason = f"only {result.valid_fraction:.0%} of anchors inside the query"
+        elif result.cost > cfg.max_cost:
+            reason = f"cost {result.cost:.3f} > max_cost {cfg.max_cost:g}"
+        if not np.all(np.isfinite(T_cw)):
+            T_cw, reason = T_prior, "non-finite pose from the optimiser"
+        return FrameEstimate(
+            T_cw, result.cost, result.valid_fraction, not reason, reason, len(prepared.anchors), len(T_init)
+        )
+
     def localize(
         self,
         query: Pyramid,
@@ -136,43 +213,4 @@ class FrameLocalizer:
         wide: bool = False,
     ) -> FrameEstimate:
         """Pose of the query; ``wide`` searches the cold-start grid (after a loss or at the first frame)."""
-        cfg = self.config
-        if len(query) != len(self.strides) or len(reference) != len(self.strides):
-            raise InputError(
-                f"pyramids need {len(self.strides)} levels, got {len(query)} and {len(reference)}"
-            )
-        weights = gradient_magnitude(ref_image) if cfg.texture_weighted_anchors else None
-        anchors_w, _ = sample_anchors(ref_depth, camera.K, T_ref, cfg.n_anchors, self.rng, weights)
-        if len(anchors_w) == 0:
-            return FrameEstimate(
-                T_prior, float("inf"), 0.0, False, "reference render has no depth (off the map?)"
-            )
-        origin = anchors_w.mean(0)
-        anchors = anchors_w - origin
-        T_ref_c = recenter_pose(T_ref, origin)
-        T_init = recenter_pose(cfg.hypotheses(T_prior, wide), origin)
-        points_ref = anchors @ T_ref_c[:3, :3].T + T_ref_c[:3, 3]
-        inv_z = 1.0 / np.maximum(points_ref[:, 2], 1e-6)
-        levels = []
-        for (fq, cq), (fr, cr), stride in zip(query, reference, self.strides):
-            k = level_intrinsics(camera, stride)
-            uv = np.stack(
-                [k[0] * points_ref[:, 0] * inv_z + k[2], k[1] * points_ref[:, 1] * inv_z + k[3]], -1
-            )
-            maps = np.concatenate([fr, cr[..., None]], -1)
-            ref, _ = sample_maps(maps, uv.astype(np.float32))
-            levels.append(LevelMaps(fq, cq, ref[:, :-1], ref[:, -1], k))
-        result = self.lm.run(levels, anchors.astype(np.float32), T_init)
-        T_cw = uncenter_pose(result.T_cw, origin)
-        reason = ""
-        if not np.isfinite(result.cost):
-            reason = "too few anchors project into the query"
-        elif result.valid_fraction < cfg.min_accept_fraction:
-            reason = f"only {result.valid_fraction:.0%} of anchors inside the query"
-        elif result.cost > cfg.max_cost:
-            reason = f"cost {result.cost:.3f} > max_cost {cfg.max_cost:g}"
-        if not np.all(np.isfinite(T_cw)):
-            T_cw, reason = T_prior, "non-finite pose from the optimiser"
-        return FrameEstimate(
-            T_cw, result.cost, result.valid_fraction, not reason, reason, len(anchors), len(T_init)
-        )
+        return self.solve(query, self.prepare(reference, ref_image, ref_depth, camera, T_ref), T_prior, wide)

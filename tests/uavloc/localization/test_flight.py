@@ -50,10 +50,12 @@ def _frames(flight, drop: set[int] = frozenset()):
             for i in range(len(poses))]  # fmt: skip
 
 
-def _tracker(flight, scene, **factory):
+def _tracker(flight, scene, flight_config: FlightConfig | None = None, **factory):
     camera = flight[0]
     cfg = LocalizerConfig(**LOCALIZER)
-    return FlightTracker(GreyExtractor(), _factory(scene, **factory), camera, cfg, FlightConfig(lag=2))
+    return FlightTracker(
+        GreyExtractor(), _factory(scene, **factory), camera, cfg, flight_config or FlightConfig(lag=2)
+    )
 
 
 def test_tracker_follows_the_flight(flight, terrain_scene):
@@ -87,6 +89,64 @@ def test_slow_renderer_gives_the_same_rows_in_order(flight, terrain_scene):
     for a, b in zip(fast, slow):
         np.testing.assert_allclose(a.T_cw, b.T_cw, atol=1e-9)
         assert slow[-1].timings_ms["render_ms"] >= 25
+
+
+def test_query_prefetch_thread_changes_nothing_but_timing(flight, terrain_scene):
+    scene, _ = terrain_scene
+    _, poses, _, _ = flight
+    T0 = se3_exp(np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])) @ poses[0]
+    inline = _tracker(flight, scene, FlightConfig(lag=2, prefetch_queries=False)).run(_frames(flight)[:6], T0)
+    ahead = _tracker(flight, scene, FlightConfig(lag=2, prefetch_queries=True)).run(_frames(flight)[:6], T0)
+    for a, b in zip(inline, ahead):
+        np.testing.assert_allclose(a.T_cw, b.T_cw, atol=1e-9)
+        assert b.timings_ms["latency_ms"] >= b.timings_ms["lm_ms"]
+
+
+def test_reused_references_save_renders_and_still_track(flight, terrain_scene):
+    scene, _ = terrain_scene
+    _, poses, _, _ = flight
+    T0 = se3_exp(np.array([0.01, -0.01, 0.005, 2.0, -2.0, 1.0])) @ poses[0]
+    renders = {"n": 0}
+    factory = _factory(scene)
+
+    def counting():
+        render = factory()
+
+        def wrapped(camera, T_cw):
+            renders["n"] += 1
+            return render(camera, T_cw)
+
+        return wrapped
+
+    tracker = _tracker(flight, scene, FlightConfig(lag=2, reference_every=3))
+    tracker.make_render = counting
+    rows = tracker.run(_frames(flight), T0)
+    reused = [bool(r.timings_ms["reference_reused"]) for r in rows]
+    assert renders["n"] == len(rows) - sum(reused) and sum(reused) >= len(rows) // 3
+    assert not any(reused[:2])  # no estimate lag frames back yet: these always render
+    for i, r in enumerate(rows):  # a reference never serves more than reference_every frames
+        assert not all(reused[max(0, i - 2) : i + 1]) or i < 2
+        if reused[i]:
+            assert r.timings_ms["render_ms"] == 0.0
+    err = pose_errors(np.stack([r.T_cw for r in rows]), poses)
+    assert np.mean([r.accepted for r in rows]) >= 0.8 and np.median(err["rotation_deg"]) < 0.5
+
+
+def test_a_reference_is_not_reused_after_a_rejection_or_a_big_move(flight, terrain_scene):
+    from uavloc.localization.flight import _Reference
+    from uavloc.localization.motion import ConstantVelocity
+
+    scene, _ = terrain_scene
+    _, poses, _, _ = flight
+    tracker = _tracker(flight, scene, FlightConfig(reference_every=4, reference_max_shift_m=10.0))
+    last = _Reference(5, poses[5], None, None, None, "", 1.0, 1.0)
+    ok = (ConstantVelocity(), True)
+    assert tracker._reuse(last, 6, poses[5], ok)
+    assert not tracker._reuse(last, 9, poses[5], ok)  # 4 frames old
+    assert not tracker._reuse(last, 6, poses[5], (ConstantVelocity(), False))  # frame i - lag rejected
+    moved = se3_exp(np.array([0, 0, 0, 11.0, 0, 0])) @ poses[5]
+    turned = se3_exp(np.array([0, 0, np.radians(9.0), 0, 0, 0])) @ poses[5]
+    assert not tracker._reuse(last, 6, moved, ok) and not tracker._reuse(last, 6, turned, ok)
 
 
 def test_dropped_frames_and_failed_renders_get_rows_and_tracking_recovers(flight, terrain_scene):

@@ -1,0 +1,165 @@
+"""Post-training int8 quantisation of an exported PiLoT extractor for CPU inference (onnxruntime).
+
+Static QDQ quantisation (per-channel int8 weights, uint8 activations calibrated on the user's own
+frames) runs the extractor about 3x faster on a CPU with AVX-512 VNNI / AMX (benchmarks/
+localize_speed.py) at a feature cosine of ~0.98-0.99 to the float model. onnxruntime's quantiser
+does the graph work; this module picks calibration frames, keeps the uavloc metadata, records what
+was done, checks the result against the float model and writes atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from uavloc.errors import DataError, InputError, ModelFileError
+from uavloc.model import read_metadata
+
+QUANTIZABLE_FAMILIES = ("pilot",)
+_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+def calibration_images(
+    sources: Sequence[str | os.PathLike], width: int, multiple: int = 8, count: int = 32
+) -> list[np.ndarray]:
+    """Up to ``count`` RGB frames, spread evenly over the image files of ``sources``, at the working size.
+
+    A source is a sequence folder (``images/``), a folder of sequences, an image folder or one image
+    file; frames are resized
+    to ``width`` (height by the aspect ratio), both rounded down to ``multiple``.
+    """
+    import cv2
+
+    files: list[Path] = []
+    for src in sources:
+        path = Path(src)
+        if path.is_file():
+            files.append(path)
+        elif path.is_dir():  # a sequence, a folder of sequences (their images/ only, never depth/), or images
+            folders = [path / "images"] if (path / "images").is_dir() else sorted(path.rglob("images"))
+            for folder in [f for f in folders if f.is_dir()] or [path]:
+                files.extend(sorted(p for p in folder.rglob("*") if p.suffix.lower() in _IMAGE_SUFFIXES))
+        else:
+            raise DataError(f"{path}: no such calibration image, image folder or sequence folder")
+    if not files:
+        raise DataError(
+            f"no images under {[str(s) for s in sources]}; pass frames like the ones you will fly"
+        )
+    picks = [files[int(i)] for i in np.unique(np.linspace(0, len(files) - 1, min(count, len(files))).round())]
+    images = []
+    for path in picks:
+        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise DataError(f"{path}: not a readable image; remove it from the calibration set")
+        h, w = bgr.shape[:2]
+        W = max(multiple, int(width) // multiple * multiple)
+        H = max(multiple, int(round(h * W / w)) // multiple * multiple)
+        images.append(np.ascontiguousarray(cv2.resize(bgr, (W, H), interpolation=cv2.INTER_AREA)[..., ::-1]))
+    return images
+
+
+def _batches(images: Iterable[np.ndarray]) -> list[dict[str, np.ndarray]]:
+    return [
+        {"image": (im.astype(np.float32).transpose(2, 0, 1)[None] * np.float32(1 / 255))} for im in images
+    ]
+
+
+def feature_agreement(float_model: str | os.PathLike, quant_model: str | os.PathLike,
+                      images: Sequence[np.ndarray]) -> dict[str, float]:  # fmt: skip
+    """Mean per-pixel cosine of each features output, and mean |difference| of each confidence output."""
+    import onnxruntime as ort
+
+    a = ort.InferenceSession(str(float_model), providers=["CPUExecutionProvider"])
+    b = ort.InferenceSession(str(quant_model), providers=["CPUExecutionProvider"])
+    names = [o.name for o in a.get_outputs()]
+    scores: dict[str, list[float]] = {n: [] for n in names}
+    for feed in _batches(images):
+        for name, u, v in zip(names, a.run(names, feed), b.run(names, feed)):
+            if name.startswith("features"):
+                scores[name].append(float(np.mean(np.sum(u * v, axis=1))))
+            else:
+                scores[name].append(float(np.mean(np.abs(u - v))))
+    return {n: float(np.mean(s)) for n, s in scores.items()}
+
+
+def quantize_model(
+    model: str | os.PathLike,
+    out: str | os.PathLike,
+    images: Sequence[np.ndarray],
+    min_cosine: float = 0.95,
+) -> dict[str, float]:
+    """Write an int8 copy of ``model`` to ``out`` calibrated on ``images``; returns the agreement scores.
+
+    Refuses (and writes nothing) when any features output drifts below ``min_cosine`` from the float
+    model: a calibration set unlike the flight, or a model that does not survive int8.
+    """
+    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
+
+    model, out = Path(model), Path(out)
+    meta = read_metadata(model)
+    if meta.family not in QUANTIZABLE_FAMILIES:
+        raise ModelFileError(
+            f"{model}: a '{meta.family}' model; int8 quantisation is supported for {list(QUANTIZABLE_FAMILIES)}"
+        )
+    if meta.preprocessing.get("quantization"):
+        raise InputError(
+            f"{model}: already quantised ({meta.preprocessing['quantization']}); pass the float model"
+        )
+    if not images:
+        raise DataError(
+            "quantisation needs calibration images; pass --calibration <sequence or image folder>"
+        )
+
+    class Reader(CalibrationDataReader):
+        def __init__(self) -> None:
+            self._it = iter(_batches(images))
+
+        def get_next(self):  # onnxruntime's protocol: the next feed, None when done
+            return next(self._it, None)
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=".quantize-") as tmp:
+        raw = Path(tmp) / "int8.onnx"
+        quantize_static(
+            str(model),
+            str(raw),
+            Reader(),
+            quant_format=QuantFormat.QDQ,
+            per_channel=True,
+            activation_type=QuantType.QUInt8,
+            weight_type=QuantType.QInt8,
+        )
+        scores = feature_agreement(model, raw, images)
+        worst = min(v for k, v in scores.items() if k.startswith("features"))
+        if worst < min_cosine:
+            raise ModelFileError(
+                f"{model}: int8 features agree with the float model only to cosine {worst:.3f} < {min_cosine}; "
+                "calibrate on frames like the flight, or fly the float model"
+            )
+        _record(raw, {"scheme": "int8 QDQ, per-channel weights", "calibration_images": len(images),
+                      "agreement": {k: round(v, 4) for k, v in scores.items()}})  # fmt: skip
+        os.replace(raw, out)
+    return scores
+
+
+def _record(path: Path, info: dict) -> None:
+    """Add ``preprocessing.quantization`` to the file's uavloc metadata (the rest is kept as exported)."""
+    import onnx
+
+    proto = onnx.load(str(path))
+    for prop in proto.metadata_props:
+        if prop.key == "uavloc.preprocessing":
+            pre = json.loads(prop.value)
+            pre["quantization"] = info
+            prop.value = json.dumps(pre, sort_keys=True)
+            break
+    else:
+        raise ModelFileError(
+            f"{path}: the quantiser dropped the uavloc metadata; cannot record the quantisation"
+        )
+    onnx.save(proto, str(path))
