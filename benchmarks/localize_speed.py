@@ -21,6 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks._common import machine, print_table  # noqa: E402
 from uavloc.localization.extractor import FeatureExtractor  # noqa: E402
+from uavloc.localization.flight import FlightConfig  # noqa: E402
 from uavloc.localization.pipeline import localize_sequence  # noqa: E402
 
 STAGES = ("render_ms", "extract_ref_ms", "extract_query_ms", "lm_ms", "targets_ms", "wait_ms")
@@ -34,25 +35,32 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=40)
     parser.add_argument("--threads", type=int, default=None, help="onnxruntime intra-op threads")
     parser.add_argument("--n-anchors", type=int, default=None)
+    parser.add_argument(
+        "--reference-every", type=int, nargs="+", default=[1], help="FlightConfig values to time"
+    )
     args = parser.parse_args()
     extractor = FeatureExtractor(args.model, intra_op_threads=args.threads)
     rows = []
-    for width in args.widths:
+    for width, every in [(w, e) for w in args.widths for e in args.reference_every]:
         localizer = {} if args.n_anchors is None else {"n_anchors": args.n_anchors}
         result = localize_sequence(
-            extractor, args.sequence, width=width, max_frames=args.frames, localizer=localizer, plots=False
-        )
+            extractor, args.sequence, width=width, max_frames=args.frames, localizer=localizer, plots=False,
+            flight=FlightConfig(reference_every=every),
+        )  # fmt: skip
         m = result.metrics
         t = m["median_timings_ms"]
-        rows.append([f"{result.camera.width}x{result.camera.height}", m["frames"], m["fps"],
+        rows.append([f"{result.camera.width}x{result.camera.height}", every, m["references_rendered"], m["frames"], m["fps"], m["steady_fps"],
                      *[t.get(k, float("nan")) for k in STAGES], m.get("median_translation_m", float("nan")),
                      m["completeness"]])  # fmt: skip
     print_table(
         f"Runtime tracker, dual thread ({machine()}); {Path(args.sequence).name}",
         [
             "image",
+            "reference every",
+            "frames rendered",
             "frames",
             "fps",
+            "steady fps",
             "render ms",
             "ref features ms",
             "query features ms",

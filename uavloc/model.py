@@ -115,8 +115,13 @@ def load(
     family: str | Sequence[str] | None = None,
     providers: Sequence[str] | None = None,
     intra_op_threads: int | None = None,
+    spin: bool = True,
 ) -> OnnxModel:
-    """Open an exported model; with ``family`` given, refuse a file of any other family."""
+    """Open an exported model; with ``family`` given, refuse a file of any other family.
+
+    ``spin=False`` stops onnxruntime's idle worker threads from busy-waiting: right when other
+    threads of the caller (a renderer, a second model) need the same cores.
+    """
     import onnxruntime as ort
 
     path = Path(path)
@@ -131,6 +136,8 @@ def load(
     options = ort.SessionOptions()
     if intra_op_threads:
         options.intra_op_num_threads = int(intra_op_threads)
+    if not spin:
+        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
     providers = list(providers) if providers else _default_providers(ort)
     try:
         session = ort.InferenceSession(str(path), sess_options=options, providers=providers)

@@ -27,6 +27,10 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--lag", type=int, default=2, help="frames between the pose a reference is rendered at and its query"
     )
+    p.add_argument(
+        "--reference-every", type=int, default=FlightConfig.reference_every,
+        help="a reference render serves up to this many frames (1 = render every frame)",
+    )  # fmt: skip
     p.add_argument("--max-frames", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=None, help="onnxruntime intra-op threads")
@@ -62,7 +66,7 @@ def _settings(args: argparse.Namespace) -> dict:
         seed=args.seed,
         max_frames=args.max_frames,
         localizer=localizer,
-        flight=FlightConfig(lag=args.lag),
+        flight=FlightConfig(lag=args.lag, reference_every=args.reference_every),
         plots=not args.no_plots,
     )
 

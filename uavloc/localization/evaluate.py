@@ -42,7 +42,12 @@ def flight_metrics(result) -> dict[str, Any]:
         "wait_ms",
         "latency_ms",
     ):
-        values = [r.timings_ms[key] for r in rows if key in r.timings_ms]
+        per_render = key in ("render_ms", "extract_ref_ms")  # over rendered references, not reused ones
+        values = [
+            r.timings_ms[key]
+            for r in rows
+            if key in r.timings_ms and not (per_render and r.timings_ms.get("reference_reused"))
+        ]
         if values:
             timings[key] = float(np.median(values))
     out: dict[str, Any] = {
@@ -51,7 +56,11 @@ def flight_metrics(result) -> dict[str, Any]:
         "completeness": float(accepted.mean()) if n else 0.0,
         "tracking_losses": int(result.tracking_losses),
         "fps": float(n / result.wall_s) if result.wall_s > 0 else float("nan"),
+        "steady_fps": _steady_fps(rows),
         "median_timings_ms": timings,
+        "references_rendered": float(np.mean([not r.timings_ms.get("reference_reused", 0.0) for r in rows]))
+        if n
+        else 0.0,
     }
     if result.truth_T_cw is not None and n:
         T_est = np.stack([r.T_cw for r in rows])
@@ -102,3 +111,11 @@ def per_target_report(result) -> list[dict[str, Any]]:
         entry["median_error_m"] = float(np.median(errs)) if errs else float("nan")
         report.append(entry)
     return report
+
+
+def _steady_fps(rows: list) -> float:
+    """Frames per second from the first pose out to the last: the rate once running (start-up excluded)."""
+    t = np.array([getattr(r, "published_s", np.nan) for r in rows], dtype=np.float64)
+    if len(t) < 3 or not np.all(np.isfinite(t)) or t[-1] <= t[0]:
+        return float("nan")
+    return float((len(t) - 1) / (t[-1] - t[0]))

@@ -24,7 +24,10 @@ class FeatureExtractor:
     ):
         from uavloc.model import load
 
-        self.model = load(model, family="pilot", providers=providers, intra_op_threads=intra_op_threads)
+        # No spinning: the tracker runs this from two threads beside a renderer on the same cores.
+        self.model = load(
+            model, family="pilot", providers=providers, intra_op_threads=intra_op_threads, spin=False
+        )
         pre = self.model.metadata.preprocessing
         self.multiple = int(pre.get("input_multiple", 8))
         self.strides = [int(s) for s in pre.get("levels", (4, 2, 1))]

@@ -1,14 +1,17 @@
 """Ego-pose tracking over a flight: a render thread and a localisation thread, as papers/000 section 1.3.
 
 The render thread renders the reference view of frame ``i`` (RGB + depth) at the motion model's
-prediction made from the estimate of frame ``i - lag`` (a fixed lag, 2 by default), and extracts
-its features; the localisation thread extracts the query's features and runs JNGO from the
-prediction made from frame ``i - 1``. The two overlap on two cores. Outputs come out in frame
-order whatever the speed of either thread: the only hand-over is one bounded queue in frame order,
-and the render thread waits for nothing but the estimate ``lag`` frames back, which the
-localisation thread has always published before it asks for the next render (no cycle, no
-deadlock). A frame that cannot be read, a render that fails, or an estimate that is rejected gets
-a row with the reason, the motion prediction as its pose, and widens the next search.
+prediction made from the estimate of frame ``i - lag`` (a fixed lag, 2 by default), extracts its
+features and samples its anchors; the localisation thread runs JNGO from the prediction made from
+frame ``i - 1``; a third thread extracts the query features ahead (they need no pose). They overlap
+on two cores. With ``reference_every = K > 1`` a reference serves up to K frames (re-rendered early
+on a move, a turn or a rejection) and the render lag grows by K - 1, so the next reference renders
+while the reused ones are solved. Outputs come out in frame order whatever the speed of any
+thread: hand-overs are bounded queues in frame order, and the render thread waits for nothing but
+the estimate ``lag`` frames back, which the localisation thread has always published before it
+asks for the next render (no cycle, no deadlock, and rows that do not depend on timing). A frame
+that cannot be read, a render that fails, or an estimate that is rejected gets a row with the
+reason, the motion prediction as its pose, and widens the next search.
 """
 
 from __future__ import annotations
@@ -40,7 +43,9 @@ RenderFn = Callable[[PinholeCamera, np.ndarray], Any]  # (camera, T_cw) -> objec
 class FlightConfig:
     """How the tracker runs; every number a user may tune."""
 
-    lag: int = 2  # frames between the estimate a reference is rendered from and its query
+    lag: int = (
+        2  # frames between the estimate a reference is rendered from and its query (+ reference_every - 1)
+    )
     queue_size: int = 2  # rendered references waiting for the localiser
     max_jump_m: float = 30.0  # reject an estimate this far from the prediction (per second of gap, +)
     max_jump_deg: float = 20.0
@@ -51,11 +56,13 @@ class FlightConfig:
     # paper). Its anchors are 3D points, so an older reference stays valid while the view overlaps;
     # it is re-rendered earlier when the prediction moves or turns past the limits below, or after a
     # rejected frame. Rendering is the costliest stage on a CPU (llvmpipe), so this buys most speed.
-    reference_every: int = 1
+    reference_every: int = 6
     reference_max_shift_m: float = 25.0
     reference_max_turn_deg: float = 8.0
-    # Extract query features in a third thread, ahead of the solve (they do not depend on the pose).
-    prefetch_queries: bool = True
+    # Extract query features ahead of the solve (they do not depend on the pose), in this many
+    # threads taking frames in turn (0 = in the solving thread). On a CPU the query features are the
+    # costliest per-frame stage, so two extract frames i and i+1 side by side while cores are free.
+    query_workers: int = 2
 
 
 @dataclass
@@ -90,6 +97,7 @@ class FrameRow:
     target_uv: np.ndarray | None = None  # pixels at the frame's own size
     targets_enu: np.ndarray | None = None  # [T,3], NaN where not lifted
     target_reasons: list[str] = field(default_factory=list)
+    published_s: float = float("nan")  # time.perf_counter() when the row came out (steady-state frame rate)
 
 
 @dataclass
@@ -144,12 +152,21 @@ class FlightTracker:
     def run(self, frames: Iterable[Frame], T_init: np.ndarray, n_frames: int | None = None) -> list[FrameRow]:
         frames = list(frames)
         cfg = self.config
-        lag = max(1, int(cfg.lag))
+        every = max(1, int(cfg.reference_every))
+        # A reused reference frees the render thread, so it renders the next one ahead: from the
+        # estimate ``every - 1`` frames further back. That keeps the hand-over free of timing (the
+        # rows do not depend on which thread is faster) while the render overlaps the reused frames.
+        lag = max(1, int(cfg.lag)) + every - 1
         published: list[FrameRow] = []
         snapshots: list[tuple[ConstantVelocity, bool]] = []  # (motion model, accepted) after each frame
         cond = threading.Condition()
-        references: queue.Queue[_Reference | BaseException] = queue.Queue(maxsize=max(1, cfg.queue_size))
-        queries: queue.Queue[_Query | BaseException] = queue.Queue(maxsize=max(1, cfg.queue_size))
+        references: queue.Queue[_Reference | BaseException] = queue.Queue(
+            maxsize=max(1, cfg.queue_size, every + 1)
+        )
+        n_query = max(0, int(cfg.query_workers))
+        queries: list[queue.Queue[_Query | BaseException]] = [
+            queue.Queue(maxsize=max(1, cfg.queue_size)) for _ in range(n_query)
+        ]  # worker w extracts frames w, w + n, ...: taking them in turn keeps frame order
         stop = threading.Event()
 
         def snapshot_for(i: int) -> tuple[ConstantVelocity, bool] | None:
@@ -171,6 +188,7 @@ class FlightTracker:
                     continue
 
         def render_worker() -> None:
+            render = None
             try:
                 render = self.make_render()
                 last: _Reference | None = None
@@ -211,30 +229,41 @@ class FlightTracker:
                     put(references, item)
             except BaseException as exc:  # surfaced in the caller's thread
                 references.put(exc)
+            finally:
+                close = getattr(render, "close", None)  # a render process, for one
+                if close is not None:
+                    close()
 
-        def query_worker() -> None:
+        def query_worker(w: int) -> None:
             try:
-                for frame in frames:
+                for frame in frames[w::n_query]:
                     if stop.is_set():
                         return
-                    put(queries, self._extract_query(frame))
+                    put(queries[w], self._extract_query(frame))
             except BaseException as exc:
-                queries.put(exc)
+                queries[w].put(exc)
 
         threads = [threading.Thread(target=render_worker, name="uavloc-render", daemon=True)]
-        if cfg.prefetch_queries:
-            threads.append(threading.Thread(target=query_worker, name="uavloc-features", daemon=True))
+        for w in range(n_query):
+            threads.append(
+                threading.Thread(target=query_worker, args=(w,), name=f"uavloc-features-{w}", daemon=True)
+            )
         for thread in threads:
             thread.start()
         motion = ConstantVelocity()
         rejects, losses = 0, 0
         try:
             for frame in frames:
-                query = None if cfg.prefetch_queries else self._extract_query(frame)
+                query = None if n_query else self._extract_query(frame)
                 t_wait = time.perf_counter()
                 ref = self._take(references, frame, "reference render", "the renderer is stuck")
                 if query is None:
-                    query = self._take(queries, frame, "query features", "the feature extractor is stuck")
+                    query = self._take(
+                        queries[frame.index % n_query],
+                        frame,
+                        "query features",
+                        "the feature extractor is stuck",
+                    )
                 wait_ms = (time.perf_counter() - t_wait) * 1e3
                 row = self._localize(frame, query, ref, motion, T_init, rejects > 0 or frame.index == 0)
                 row.timings_ms.update(
@@ -255,6 +284,7 @@ class FlightTracker:
                         log.warning("tracking lost at frame %s (%d rejections in a row)", frame.name, rejects)
                 if frame.error or not row.accepted:
                     log.info("frame %s rejected: %s", frame.name, row.reason)
+                row.published_s = time.perf_counter()
                 published.append(row)
                 with cond:
                     snapshots.append((motion.copy(), row.accepted))
@@ -289,8 +319,8 @@ class FlightTracker:
     ) -> bool:
         """Whether the last reference may serve frame ``index`` instead of a new render."""
         cfg = self.config
-        if index - last.index >= max(1, int(cfg.reference_every)) or snap is None or not snap[1]:
-            return False  # too old, no estimate yet, or the frame it would follow was rejected
+        if index - last.index >= max(1, int(cfg.reference_every)) or (snap is not None and not snap[1]):
+            return False  # too old, or the frame the prediction comes from was rejected
         shift = float(np.linalg.norm(_centre(T_pred) - _centre(last.T_ref)))
         return (
             shift <= cfg.reference_max_shift_m

@@ -131,6 +131,37 @@ def open_map_scene(seq: Sequence, map_path: str | Path | None):
     return Scene.from_geomap(geomap), geomap
 
 
+def load_render_scene(sequence: str, map_path: str | None = None):
+    """The render scene of ``sequence``'s map (or ``map_path``), by paths: what a render process loads."""
+    return open_map_scene(Sequence.open(sequence, check_files=False), map_path)[0]
+
+
+def make_process_renderer_factory(
+    sequence: str | Path, map_path: str | Path | None = None, near_m: float = 1.0, far_m: float = 20000.0
+):
+    """Like :func:`make_renderer_factory`, but the renderer lives in a child process (own GIL, own EGL).
+
+    The render thread then only waits on a pipe, so rendering no longer stalls the query features
+    and the solve (see ``uavloc/render/process.py``). ``render.close()`` stops the child.
+    """
+
+    def factory():
+        from uavloc.render.process import RenderProcess
+
+        proc = RenderProcess(
+            "uavloc.localization.pipeline:load_render_scene",
+            (str(sequence), None if map_path is None else str(map_path)),
+        )
+
+        def render(camera: PinholeCamera, T_cw: np.ndarray):
+            return proc.render(camera, T_cw, near=near_m, far=far_m)
+
+        render.close = proc.close
+        return render
+
+    return factory
+
+
 def make_renderer_factory(scene, near_m: float = 1.0, far_m: float = 20000.0):
     """A factory the render thread calls to own its EGL context; returns ``render(camera, T_cw)``."""
 
@@ -178,12 +209,15 @@ def localize_sequence(
     plots: bool = True,
     ground_truth: bool = True,
     overlay: str | Path | None = None,
+    render_process: bool = True,
 ) -> FlightResult:
     """Track the camera over ``sequence`` and geolocate its targets; writes outputs under ``out``.
 
     ``sequence`` poses are the ground truth when ``ground_truth`` (synthetic or surveyed flights) and
     the first one, perturbed, is the prior. ``targets`` defaults to the sequence's ``targets.txt``.
     ``overlay``: also write an AR video (the map rendered at each estimate over the frame).
+    ``render_process``: render references in a child process (faster: moderngl holds the GIL while it
+    renders) instead of a thread of this one.
     """
     import time
 
@@ -204,11 +238,16 @@ def localize_sequence(
         obs = read_target_file(seq.folder / "targets.txt", seq.origin)
     else:
         obs = TargetObservations()
-    scene, _ = open_map_scene(seq, map_path)
+    scene = None if render_process and overlay is None else open_map_scene(seq, map_path)[0]
     fps = float(seq.manifest.get("fps", 0) or (flight or FlightConfig()).default_fps)
     frames = sequence_frames(seq, obs, fps)
     cfg = LocalizerConfig.from_model(extractor.preprocessing, **{"seed": seed, **(localizer or {})})
-    tracker = FlightTracker(extractor, make_renderer_factory(scene), camera, cfg, flight)
+    factory = (
+        make_process_renderer_factory(seq.folder, map_path)
+        if render_process
+        else make_renderer_factory(scene)
+    )
+    tracker = FlightTracker(extractor, factory, camera, cfg, flight)
     T0 = initial_pose(seq, init_noise_m, init_noise_deg, seed)
     start = time.perf_counter()
     rows = tracker.run(frames, T0)

@@ -54,7 +54,7 @@ def _tracker(flight, scene, flight_config: FlightConfig | None = None, **factory
     camera = flight[0]
     cfg = LocalizerConfig(**LOCALIZER)
     return FlightTracker(
-        GreyExtractor(), _factory(scene, **factory), camera, cfg, flight_config or FlightConfig(lag=2)
+        GreyExtractor(), _factory(scene, **factory), camera, cfg, flight_config or FlightConfig(lag=2, reference_every=1)
     )
 
 
@@ -91,15 +91,19 @@ def test_slow_renderer_gives_the_same_rows_in_order(flight, terrain_scene):
         assert slow[-1].timings_ms["render_ms"] >= 25
 
 
-def test_query_prefetch_thread_changes_nothing_but_timing(flight, terrain_scene):
+def test_query_feature_threads_change_nothing_but_timing(flight, terrain_scene):
     scene, _ = terrain_scene
     _, poses, _, _ = flight
     T0 = se3_exp(np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])) @ poses[0]
-    inline = _tracker(flight, scene, FlightConfig(lag=2, prefetch_queries=False)).run(_frames(flight)[:6], T0)
-    ahead = _tracker(flight, scene, FlightConfig(lag=2, prefetch_queries=True)).run(_frames(flight)[:6], T0)
-    for a, b in zip(inline, ahead):
-        np.testing.assert_allclose(a.T_cw, b.T_cw, atol=1e-9)
-        assert b.timings_ms["latency_ms"] >= b.timings_ms["lm_ms"]
+    inline = _tracker(flight, scene, FlightConfig(lag=2, query_workers=0)).run(_frames(flight)[:7], T0)
+    for workers in (1, 3):
+        ahead = _tracker(flight, scene, FlightConfig(lag=2, query_workers=workers)).run(
+            _frames(flight)[:7], T0
+        )
+        assert [r.index for r in ahead] == list(range(7))
+        for a, b in zip(inline, ahead):
+            np.testing.assert_allclose(a.T_cw, b.T_cw, atol=1e-9)
+            assert b.timings_ms["latency_ms"] >= b.timings_ms["lm_ms"]
 
 
 def test_reused_references_save_renders_and_still_track(flight, terrain_scene):
@@ -123,13 +127,19 @@ def test_reused_references_save_renders_and_still_track(flight, terrain_scene):
     rows = tracker.run(_frames(flight), T0)
     reused = [bool(r.timings_ms["reference_reused"]) for r in rows]
     assert renders["n"] == len(rows) - sum(reused) and sum(reused) >= len(rows) // 3
-    assert not any(reused[:2])  # no estimate lag frames back yet: these always render
+    assert not reused[0]
     for i, r in enumerate(rows):  # a reference never serves more than reference_every frames
         assert not all(reused[max(0, i - 2) : i + 1]) or i < 2
         if reused[i]:
             assert r.timings_ms["render_ms"] == 0.0
     err = pose_errors(np.stack([r.T_cw for r in rows]), poses)
     assert np.mean([r.accepted for r in rows]) >= 0.8 and np.median(err["rotation_deg"]) < 0.5
+    # Rendering ahead keeps the rows independent of timing: a slow renderer gives the same poses.
+    slow = _tracker(flight, scene, FlightConfig(lag=2, reference_every=3), delay_s=0.02).run(
+        _frames(flight), T0
+    )
+    for a, b in zip(rows, slow):
+        np.testing.assert_allclose(a.T_cw, b.T_cw, atol=1e-9)
 
 
 def test_a_reference_is_not_reused_after_a_rejection_or_a_big_move(flight, terrain_scene):
