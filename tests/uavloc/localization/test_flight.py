@@ -54,7 +54,11 @@ def _tracker(flight, scene, flight_config: FlightConfig | None = None, **factory
     camera = flight[0]
     cfg = LocalizerConfig(**LOCALIZER)
     return FlightTracker(
-        GreyExtractor(), _factory(scene, **factory), camera, cfg, flight_config or FlightConfig(lag=2, reference_every=1)
+        GreyExtractor(),
+        _factory(scene, **factory),
+        camera,
+        cfg,
+        flight_config or FlightConfig(lag=2, reference_every=1),
     )
 
 
