@@ -67,7 +67,12 @@ class FlightConfig:
 
 @dataclass
 class Frame:
-    """One query frame as the pipeline receives it (``image`` None = dropped/unreadable, ``error`` says why)."""
+    """One query frame as the pipeline receives it: decoded (``image``) or decoded on use (``load``).
+
+    ``image`` and ``load`` both None = dropped; ``error`` says why. A ``load`` that raises a
+    :class:`UavlocError` marks the frame unreadable (a corrupt file). Loading on use keeps a long
+    flight from sitting decoded in memory.
+    """
 
     index: int
     name: str
@@ -76,6 +81,20 @@ class Frame:
     error: str = ""
     targets: np.ndarray | None = None  # [T,2] pixels (at the frame's own size) to geolocate
     target_ids: np.ndarray | None = None
+    load: Callable[[], np.ndarray] | None = None
+
+    def read(self) -> tuple[np.ndarray | None, str]:
+        """(image, error): the image if there is one, else None and why not."""
+        if self.error:
+            return None, self.error
+        if self.image is not None:
+            return self.image, ""
+        if self.load is None:
+            return None, "no image"
+        try:
+            return self.load(), ""
+        except UavlocError as exc:
+            return None, f"image unreadable or missing: {exc}"
 
 
 @dataclass
@@ -117,6 +136,8 @@ class _Reference:
 class _Query:
     index: int
     pyramid: Pyramid | None
+    error: str
+    image_hw: tuple[int, int] | None
     started: float  # perf_counter when its extraction began: the frame's arrival for the latency
     extract_ms: float
 
@@ -282,7 +303,7 @@ class FlightTracker:
                     if rejects == cfg.lost_after:
                         losses += 1
                         log.warning("tracking lost at frame %s (%d rejections in a row)", frame.name, rejects)
-                if frame.error or not row.accepted:
+                if not row.accepted:
                     log.info("frame %s rejected: %s", frame.name, row.reason)
                 row.published_s = time.perf_counter()
                 published.append(row)
@@ -329,10 +350,10 @@ class FlightTracker:
 
     def _extract_query(self, frame: Frame) -> _Query:
         t0 = time.perf_counter()
-        pyramid = None
-        if frame.image is not None and not frame.error:
-            pyramid = self.extractor([to_working(frame.image, self.camera)])[0]
-        return _Query(frame.index, pyramid, t0, (time.perf_counter() - t0) * 1e3)
+        image, error = frame.read()
+        pyramid = None if image is None else self.extractor([to_working(image, self.camera)])[0]
+        hw = None if image is None else (int(image.shape[0]), int(image.shape[1]))
+        return _Query(frame.index, pyramid, error, hw, t0, (time.perf_counter() - t0) * 1e3)
 
     # ----------------------------------------------------------------- one frame
     def _localize(
@@ -348,7 +369,7 @@ class FlightTracker:
         T_pred = motion.predict(frame.timestamp) if motion.ready else T_init
         base = dict(index=frame.index, name=frame.name, timestamp=frame.timestamp, wide_search=wide)
         if query.pyramid is None:
-            return FrameRow(**base, T_cw=T_pred, accepted=False, reason=frame.error or "no image", cost=np.inf,
+            return FrameRow(**base, T_cw=T_pred, accepted=False, reason=query.error or "no image", cost=np.inf,
                             valid_fraction=0.0, T_ref=ref.T_ref)  # fmt: skip
         if ref.error:
             return FrameRow(**base, T_cw=T_pred, accepted=False, reason=ref.error, cost=np.inf, valid_fraction=0.0,
@@ -366,7 +387,7 @@ class FlightTracker:
         T_out = est.T_cw if accepted else T_pred
         lifted = {}
         if frame.targets is not None and len(frame.targets):
-            lifted = self._lift_targets(frame, T_out, ref, accepted)
+            lifted = self._lift_targets(frame, query.image_hw, T_out, ref, accepted)
         t3 = time.perf_counter()
         return FrameRow(
             **base,
@@ -381,11 +402,11 @@ class FlightTracker:
         )
 
     def _lift_targets(
-        self, frame: Frame, T_cw: np.ndarray, ref: _Reference, accepted: bool
+        self, frame: Frame, image_hw: tuple[int, int], T_cw: np.ndarray, ref: _Reference, accepted: bool
     ) -> dict[str, Any]:
         """Target pixels lifted with the rendered surface at the estimated pose (none from a rejected pose)."""
         uv = np.asarray(frame.targets, dtype=np.float64).reshape(-1, 2)
-        h, w = frame.image.shape[:2]
+        h, w = image_hw
         sx, sy = self.camera.width / w, self.camera.height / h
         uv_work = np.stack([(uv[:, 0] + 0.5) * sx - 0.5, (uv[:, 1] + 0.5) * sy - 0.5], -1)
         if accepted:

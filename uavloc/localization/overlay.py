@@ -36,10 +36,9 @@ def write_overlay_video(result, frames, render, path: Path, fps: float = 10.0) -
         raise DataError(f"{path}: OpenCV cannot write this video format; use .mp4 or .avi")
     try:
         for row, frame in zip(result.rows, frames):
+            image, _ = frame.read()
             query = (
-                np.zeros((cam.height, cam.width, 3), np.uint8)
-                if frame.image is None
-                else to_working(frame.image, cam)
+                np.zeros((cam.height, cam.width, 3), np.uint8) if image is None else to_working(image, cam)
             )
             try:
                 rgb = render(cam, row.T_cw).rgb

@@ -10,6 +10,7 @@ thread, tracks with :class:`FlightTracker`, and writes the outputs (see ``output
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -85,17 +86,13 @@ def read_target_file(path: Path, frame: LocalFrame) -> TargetObservations:
 
 
 def sequence_frames(seq: Sequence, targets: TargetObservations, fps: float) -> list[Frame]:
-    """Frames of ``seq`` with their timestamps (or index / fps) and target pixels; unreadable ones flagged."""
+    """Frames of ``seq`` with their timestamps (or index / fps) and target pixels, decoded on use."""
     ts = seq.timestamps
     frames = []
     for i, name in enumerate(seq.names):
         t = float(ts[i]) if ts is not None and np.isfinite(ts[i]) else i / fps
-        image, error = None, ""
-        try:
-            image = seq.image(i)
-        except DataError as exc:
-            error = f"image unreadable or missing: {exc}"
-        frames.append(Frame(i, name, t, image, error, targets.uv.get(name), targets.ids.get(name)))
+        frames.append(Frame(i, name, t, None, "", targets.uv.get(name), targets.ids.get(name),
+                            load=functools.partial(seq.image, i)))  # fmt: skip
     return frames
 
 

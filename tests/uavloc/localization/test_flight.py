@@ -110,6 +110,25 @@ def test_query_feature_threads_change_nothing_but_timing(flight, terrain_scene):
             assert b.timings_ms["latency_ms"] >= b.timings_ms["lm_ms"]
 
 
+def test_frames_decoded_on_use_give_the_same_rows(flight, terrain_scene):
+    from uavloc.errors import DataError
+
+    scene, _ = terrain_scene
+    _, poses, images, _ = flight
+
+    def broken():
+        raise DataError("corrupt.png: unreadable image")
+
+    decoded = _frames(flight)[:5]
+    lazy = [Frame(f.index, f.name, f.timestamp, None, load=lambda im=images[f.index]: im) for f in decoded]
+    lazy[2] = Frame(2, "00002.png", 0.2, None, load=broken)
+    a = _tracker(flight, scene).run(decoded, poses[0])
+    b = _tracker(flight, scene).run(lazy, poses[0])
+    assert not b[2].accepted and "image unreadable or missing: corrupt.png" in b[2].reason
+    np.testing.assert_allclose(a[1].T_cw, b[1].T_cw, atol=1e-9)
+    assert b[4].accepted
+
+
 def test_reused_references_save_renders_and_still_track(flight, terrain_scene):
     scene, _ = terrain_scene
     _, poses, _, _ = flight

@@ -23,10 +23,11 @@ def test_corrupt_and_missing_frames_are_flagged_not_fatal(tiny_world_root, tmp_p
     with pytest.raises(DataError, match="missing image"):
         Sequence.open(seq_dir)  # training refuses a damaged sequence ...
     flight = Sequence.open(seq_dir, check_files=False)  # ... the runtime flies over it
-    frames = sequence_frames(flight, TargetObservations(), fps=10.0)
-    assert [f.image is None for f in frames] == [False, True, True]
-    assert "unreadable" in frames[1].error and frames[2].error
-    assert frames[0].image.shape == (96, 128, 3)
+    frames = sequence_frames(flight, TargetObservations(), fps=10.0)  # decoded on use, not here
+    read = [f.read() for f in frames]
+    assert [image is None for image, _ in read] == [False, True, True]
+    assert "unreadable" in read[1][1] and "image unreadable or missing" in read[2][1]
+    assert read[0][0].shape == (96, 128, 3) and read[0][1] == ""
 
 
 def test_target_file_layouts_and_errors(tmp_path):
