@@ -1,13 +1,16 @@
-"""End-to-end speed of the runtime tracker (dual-thread render | localise) with per-stage timings.
+"""End-to-end speed of the runtime tracker (render process | reference, query, solve threads), per stage.
 
     python benchmarks/localize_speed.py --model logs/export/<run>/<run>.onnx \
-        --sequence data/synth/synthcity6_test/sequences/<seq> [--widths 256 512] [--frames 40]
+        --sequence data/synth/square512/sequences/<seq> [--widths 256 512] [--frames 60] \
+        [--reference-every 1 6] [--query-workers 2] [--render-in-thread]
 
-Reports frames/s over the whole flight (the first, cold-start frame included) and the median
-per-stage times: render + reference features (render thread), query features + JNGO + target
-lifting (localisation thread), and how long the localiser waited for the renderer. The issue's
-goal on this CPU: >= 15 fps at 256 px and >= 5 fps at 512 px; the paper reports 25+ fps on a
-Jetson Orin (GPU). Accuracy of the same run is printed too (it depends on the model).
+Reports frames/s over the whole flight (``fps``: start-up, cold-start frame included) and once
+running (``steady fps``: first pose out to last), and the median per-stage times: render and
+reference features (over rendered references only), query features, JNGO, target lifting, and how
+long the solver waited for its inputs. Per-stage times overlap (threads) and include contention.
+The issue's goal on this CPU: >= 15 fps at 256x256 and >= 5 fps at 512x512; the paper reports 25+
+fps on a Jetson Orin (GPU). Accuracy of the same run is printed too (it depends on the model).
+``--query-workers 0 --render-in-thread --reference-every 1`` is the pipeline before the speed work.
 """
 
 from __future__ import annotations
@@ -38,6 +41,12 @@ def main() -> None:
     parser.add_argument(
         "--reference-every", type=int, nargs="+", default=[1], help="FlightConfig values to time"
     )
+    parser.add_argument(
+        "--query-workers", type=int, default=2, help="query-feature threads (0 = in the solver)"
+    )
+    parser.add_argument(
+        "--render-in-thread", action="store_true", help="render in a thread, not a child process"
+    )
     args = parser.parse_args()
     extractor = FeatureExtractor(args.model, intra_op_threads=args.threads)
     rows = []
@@ -45,7 +54,8 @@ def main() -> None:
         localizer = {} if args.n_anchors is None else {"n_anchors": args.n_anchors}
         result = localize_sequence(
             extractor, args.sequence, width=width, max_frames=args.frames, localizer=localizer, plots=False,
-            flight=FlightConfig(reference_every=every),
+            flight=FlightConfig(reference_every=every, query_workers=args.query_workers),
+            render_process=not args.render_in_thread,
         )  # fmt: skip
         m = result.metrics
         t = m["median_timings_ms"]

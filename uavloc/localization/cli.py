@@ -31,6 +31,12 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--reference-every", type=int, default=FlightConfig.reference_every,
         help="a reference render serves up to this many frames (1 = render every frame)",
     )  # fmt: skip
+    p.add_argument(
+        "--render-device",
+        type=int,
+        default=None,
+        help="EGL device index for the renderer (a GPU; default: any)",
+    )
     p.add_argument("--max-frames", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=None, help="onnxruntime intra-op threads")
@@ -68,6 +74,7 @@ def _settings(args: argparse.Namespace) -> dict:
         localizer=localizer,
         flight=FlightConfig(lag=args.lag, reference_every=args.reference_every),
         plots=not args.no_plots,
+        render_device=args.render_device,
     )
 
 

@@ -134,7 +134,11 @@ def load_render_scene(sequence: str, map_path: str | None = None):
 
 
 def make_process_renderer_factory(
-    sequence: str | Path, map_path: str | Path | None = None, near_m: float = 1.0, far_m: float = 20000.0
+    sequence: str | Path,
+    map_path: str | Path | None = None,
+    near_m: float = 1.0,
+    far_m: float = 20000.0,
+    device_index: int | None = None,
 ):
     """Like :func:`make_renderer_factory`, but the renderer lives in a child process (own GIL, own EGL).
 
@@ -148,6 +152,7 @@ def make_process_renderer_factory(
         proc = RenderProcess(
             "uavloc.localization.pipeline:load_render_scene",
             (str(sequence), None if map_path is None else str(map_path)),
+            device_index=device_index,  # an EGL device (a GPU) for the child's renderer
         )
 
         def render(camera: PinholeCamera, T_cw: np.ndarray):
@@ -207,6 +212,7 @@ def localize_sequence(
     ground_truth: bool = True,
     overlay: str | Path | None = None,
     render_process: bool = True,
+    render_device: int | None = None,
 ) -> FlightResult:
     """Track the camera over ``sequence`` and geolocate its targets; writes outputs under ``out``.
 
@@ -214,7 +220,7 @@ def localize_sequence(
     the first one, perturbed, is the prior. ``targets`` defaults to the sequence's ``targets.txt``.
     ``overlay``: also write an AR video (the map rendered at each estimate over the frame).
     ``render_process``: render references in a child process (faster: moderngl holds the GIL while it
-    renders) instead of a thread of this one.
+    renders) instead of a thread of this one; ``render_device``: its EGL device index (a GPU).
     """
     import time
 
