@@ -1,10 +1,10 @@
 """Post-training int8 quantisation of an exported PiLoT extractor for CPU inference (onnxruntime).
 
 Static QDQ quantisation (per-channel int8 weights, uint8 activations calibrated on the user's own
-frames) runs the extractor about 3x faster on a CPU with AVX-512 VNNI / AMX (benchmarks/
-localize_speed.py) at a feature cosine of ~0.98-0.99 to the float model. onnxruntime's quantiser
-does the graph work; this module picks calibration frames, keeps the uavloc metadata, records what
-was done, checks the result against the float model and writes atomically.
+frames) runs the extractor 2-2.4x faster on a CPU with AVX-512 VNNI (benchmarks/extractor_speed.py)
+at a feature cosine of about 0.99 to the float model. onnxruntime's quantiser does the graph work;
+this module picks calibration frames, keeps the uavloc metadata, records what was done, checks the
+result against the float model and writes atomically.
 """
 
 from __future__ import annotations
