@@ -21,6 +21,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Iterable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -177,10 +178,12 @@ class FlightTracker:
         frames = list(frames)
         cfg = self.config
         every = max(1, int(cfg.reference_every))
-        # A reused reference frees the render thread, so it renders the next one ahead: from the
-        # estimate ``every - 1`` frames further back. That keeps the hand-over free of timing (the
-        # rows do not depend on which thread is faster) while the render overlaps the reused frames.
-        lag = max(1, int(cfg.lag)) + every - 1
+        lag = max(1, int(cfg.lag))
+        # Scheduled references (frames 0, K, 2K, ...) render ahead, from the estimate K - 1 frames
+        # further back, while the reused frames are solved; an early re-render (a rejection, a move)
+        # is decided within the paper's lag. Every decision reads estimates at fixed frame offsets
+        # only, so the rows do not depend on which thread is faster.
+        lag_ahead = lag + every - 1
         published: list[FrameRow] = []
         snapshots: list[tuple[ConstantVelocity, bool]] = []  # (motion model, accepted) after each frame
         cond = threading.Condition()
@@ -193,9 +196,8 @@ class FlightTracker:
         ]  # worker w extracts frames w, w + n, ...: taking them in turn keeps frame order
         stop = threading.Event()
 
-        def snapshot_for(i: int) -> tuple[ConstantVelocity, bool] | None:
-            """Motion model and acceptance after frame ``i - lag`` (None before that frame exists)."""
-            j = i - lag
+        def snapshot(j: int) -> tuple[ConstantVelocity, bool] | None:
+            """Motion model and acceptance after frame ``j`` (None for j < 0), once it exists."""
             if j < 0:
                 return None
             with cond:
@@ -211,52 +213,60 @@ class FlightTracker:
                 except queue.Full:
                     continue
 
-        def render_worker() -> None:
-            render = None
+        # One thread owns the renderer (GL contexts are per thread) and runs render jobs in order.
+        renderer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="uavloc-render")
+        render_fn: dict[str, Any] = {}
+
+        def open_render() -> None:
+            render_fn["render"] = self.make_render()
+
+        def close_render() -> None:
+            close = getattr(render_fn.get("render"), "close", None)  # a render process, for one
+            if close is not None:
+                close()
+
+        def predicted(snap: tuple[ConstantVelocity, bool] | None, t: float) -> np.ndarray:
+            model = snap[0] if snap is not None else None
+            return T_init if model is None or not model.ready else model.predict(t)
+
+        def reference_job(index: int, T_ref: np.ndarray) -> _Reference:
+            return self._render_reference(render_fn["render"], index, T_ref)
+
+        def schedule_worker() -> None:
             try:
-                render = self.make_render()
+                renderer.submit(open_render).result()
                 last: _Reference | None = None
+                pending: dict[int, Future] = {}
                 for frame in frames:
+                    i = frame.index
                     if stop.is_set():
                         return
-                    snap = snapshot_for(frame.index)
-                    if stop.is_set():
-                        return
-                    model = snap[0] if snap is not None else None
-                    T_ref = T_init if model is None or not model.ready else model.predict(frame.timestamp)
-                    if last is not None and self._reuse(last, frame.index, T_ref, snap):
-                        put(
-                            references,
-                            replace(last, index=frame.index, render_ms=0.0, extract_ms=0.0, reused=True),
+                    if i % every == 0:  # a scheduled reference: prefetched, or rendered now
+                        job = pending.pop(i, None)
+                        if job is None:
+                            snap = snapshot(i - lag_ahead)
+                            job = renderer.submit(reference_job, i, predicted(snap, frame.timestamp))
+                        item = job.result()
+                    else:
+                        snap = snapshot(i - lag)
+                        T_pred = predicted(snap, frame.timestamp)
+                        if last is not None and self._reuse(last, i, T_pred, snap):
+                            item = replace(last, index=i, render_ms=0.0, extract_ms=0.0, reused=True)
+                        else:  # early: the frame the prediction comes from was rejected, or it moved
+                            item = renderer.submit(reference_job, i, T_pred).result()
+                    if not item.reused:
+                        last = item if not item.error else None
+                    nxt = (i // every + 1) * every
+                    if every > 1 and nxt < len(frames) and nxt not in pending and nxt - lag_ahead <= i - lag:
+                        snap = snapshot(nxt - lag_ahead)  # already published: no wait
+                        pending[nxt] = renderer.submit(
+                            reference_job, nxt, predicted(snap, frames[nxt].timestamp)
                         )
-                        continue
-                    t0 = time.perf_counter()
-                    rgb = depth = prepared = None
-                    error = ""
-                    try:
-                        out = render(self.camera, T_ref)
-                        rgb, depth = out.rgb, out.depth
-                    except UavlocError as exc:
-                        error = f"render failed: {exc}"
-                    t1 = time.perf_counter()
-                    if not error:
-                        if not np.any(depth > 0):
-                            error = "reference render is empty (the map does not cover this view)"
-                        else:
-                            pyramid = self.extractor([rgb])[0]
-                            prepared = self.localizer.prepare(pyramid, rgb, depth, self.camera, T_ref)
-                    t2 = time.perf_counter()
-                    item = _Reference(
-                        frame.index, T_ref, rgb, depth, prepared, error, (t1 - t0) * 1e3, (t2 - t1) * 1e3
-                    )
-                    last = item if not error else None
+                    if stop.is_set():
+                        return
                     put(references, item)
             except BaseException as exc:  # surfaced in the caller's thread
                 references.put(exc)
-            finally:
-                close = getattr(render, "close", None)  # a render process, for one
-                if close is not None:
-                    close()
 
         def query_worker(w: int) -> None:
             try:
@@ -267,7 +277,7 @@ class FlightTracker:
             except BaseException as exc:
                 queries[w].put(exc)
 
-        threads = [threading.Thread(target=render_worker, name="uavloc-render", daemon=True)]
+        threads = [threading.Thread(target=schedule_worker, name="uavloc-references", daemon=True)]
         for w in range(n_query):
             threads.append(
                 threading.Thread(target=query_worker, args=(w,), name=f"uavloc-features-{w}", daemon=True)
@@ -319,8 +329,31 @@ class FlightTracker:
                 cond.notify_all()
             for thread in threads:
                 thread.join(timeout=5.0)
+            renderer.submit(close_render)
+            renderer.shutdown(wait=True, cancel_futures=True)
         self.tracking_losses = losses
         return published
+
+    def _render_reference(self, render: RenderFn, index: int, T_ref: np.ndarray) -> _Reference:
+        """Render, extract and prepare the reference of frame ``index`` (its anchors drawn from its own seed)."""
+        t0 = time.perf_counter()
+        rgb = depth = prepared = None
+        error = ""
+        try:
+            out = render(self.camera, T_ref)
+            rgb, depth = out.rgb, out.depth
+        except UavlocError as exc:
+            error = f"render failed: {exc}"
+        t1 = time.perf_counter()
+        if not error:
+            if not np.any(depth > 0):
+                error = "reference render is empty (the map does not cover this view)"
+            else:
+                pyramid = self.extractor([rgb])[0]
+                rng = np.random.default_rng([int(self.localizer.config.seed), int(index)])
+                prepared = self.localizer.prepare(pyramid, rgb, depth, self.camera, T_ref, rng)
+        t2 = time.perf_counter()
+        return _Reference(index, T_ref, rgb, depth, prepared, error, (t1 - t0) * 1e3, (t2 - t1) * 1e3)
 
     def _take(self, q: queue.Queue, frame: Frame, what: str, stuck: str) -> Any:
         """The next item of a worker's queue, which must be ``frame``'s (outputs never reorder)."""

@@ -141,17 +141,18 @@ class FrameLocalizer:
         ref_depth: np.ndarray,
         camera: PinholeCamera,
         T_ref: np.ndarray,
+        rng: np.random.Generator | None = None,
     ) -> PreparedReference:
         """Anchors with depth and the reference features at them: once per reference render.
 
         Separate from :meth:`solve` so the render thread does it, and a reference reused for several
-        queries (``FlightConfig.reference_every``) is prepared only once.
+        queries (``FlightConfig.reference_every``) is prepared only once. ``rng`` draws the anchors.
         """
         cfg = self.config
         if len(reference) != len(self.strides):
             raise InputError(f"pyramids need {len(self.strides)} levels, got {len(reference)}")
         weights = gradient_magnitude(ref_image) if cfg.texture_weighted_anchors else None
-        anchors_w, _ = sample_anchors(ref_depth, camera.K, T_ref, cfg.n_anchors, self.rng, weights)
+        anchors_w, _ = sample_anchors(ref_depth, camera.K, T_ref, cfg.n_anchors, rng or self.rng, weights)
         if len(anchors_w) == 0:
             return PreparedReference(T_ref, None, None, [])
         origin = anchors_w.mean(0)

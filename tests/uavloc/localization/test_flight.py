@@ -165,6 +165,19 @@ def test_reused_references_save_renders_and_still_track(flight, terrain_scene):
         np.testing.assert_allclose(a.T_cw, b.T_cw, atol=1e-9)
 
 
+def test_a_rejection_gets_a_fresh_reference_within_the_lag(flight, terrain_scene):
+    scene, _ = terrain_scene
+    _, poses, _, _ = flight
+    rows = _tracker(flight, scene, FlightConfig(lag=2, reference_every=6)).run(
+        _frames(flight, drop={7}), poses[0]
+    )
+    reused = [bool(r.timings_ms["reference_reused"]) for r in rows]
+    assert not rows[7].accepted
+    assert reused[8] and not reused[9]  # frame 9 is the first to see frame 7's rejection (lag 2)
+    assert not reused[6] and not reused[0]  # the scheduled references
+    assert rows[-1].accepted
+
+
 def test_a_reference_is_not_reused_after_a_rejection_or_a_big_move(flight, terrain_scene):
     from uavloc.localization.flight import _Reference
     from uavloc.localization.motion import ConstantVelocity
