@@ -55,12 +55,10 @@ class FlightConfig:
     default_fps: float = 10.0  # frame rate assumed when the sequence has no timestamps
     # A reference render serves up to this many consecutive queries (1 = render every frame, as the
     # paper). Its anchors are 3D points, so an older reference stays valid while the view overlaps;
-    # it is re-rendered earlier when the prediction moves or turns past the limits below, or after a
-    # rejected frame (seen ``lag + reference_every - 1`` frames late: the render runs that far ahead).
-    # Rendering is the costliest stage on a CPU (llvmpipe): 6 is what makes a CPU real-time with a
-    # well-trained int8 model, but it costs a weak model accuracy (docs/localization.md), so the
-    # default stays the paper's per-frame render.
-    reference_every: int = 1
+    # it is re-rendered early (from the estimate ``lag`` frames back) after a rejection or when the
+    # prediction moves or turns past the limits below. Rendering is the costliest stage on a CPU
+    # (llvmpipe); 6 makes a 2-core CPU real-time at no measured accuracy cost (docs/localization.md).
+    reference_every: int = 6
     reference_max_shift_m: float = 25.0
     reference_max_turn_deg: float = 8.0
     # Extract query features ahead of the solve (they do not depend on the pose), in this many
