@@ -237,10 +237,13 @@ def test_pilot_train_eval_with_baselines_and_export(tmp_path, tiny_world_root):
 
     onnx = tmp_path / "export" / "pilot_synth" / "pilot_synth.onnx"
     seq = [s for s in find_sequences(tiny_world_root) if "iowa_grid" in s.name][0]
-    flown = run_module(
-        "uavloc", "localize", "--model", str(onnx), "--sequence", str(seq), "--out", str(tmp_path / "fly")
-    )
+    flown = run_module("uavloc", "localize", "--model", str(onnx), "--sequence", str(seq), "--out",
+                       str(tmp_path / "fly"), "--overlay", str(tmp_path / "ar.avi"))  # fmt: skip
     assert flown.returncode == 0, flown.stderr[-3000:]
+    import cv2
+
+    video = cv2.VideoCapture(str(tmp_path / "ar.avi"))  # the AR overlay: one frame per sequence frame
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == len(Sequence.open(seq))
     assert "| sequence | frames |" in flown.stdout
     written = Sequence.open(seq)
     names = [line.split()[0] for line in (tmp_path / "fly" / "poses.txt").read_text().splitlines()]

@@ -86,10 +86,10 @@ def _localize(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
     extractor = FeatureExtractor(args.model, intra_op_threads=args.threads)
     result = localize_sequence(
-        extractor, args.sequence, targets=args.targets, out=args.out, **_settings(args)
+        extractor, args.sequence, targets=args.targets, out=args.out, overlay=args.overlay, **_settings(args)
     )
     print(flight_table([result]))
-    print(f"wrote {result.out}")
+    print(f"wrote {result.out}" + (f" and {args.overlay}" if args.overlay else ""))
     return 0
 
 
