@@ -53,3 +53,14 @@ def test_child_renders_what_the_parent_would(saved_map, renderer):
 def test_a_scene_that_cannot_load_is_one_line(tmp_path):
     with pytest.raises(UavlocError, match="could not load the scene"):
         RenderProcess("uavloc.render.process:geomap_scene", (str(tmp_path / "no_map"),))
+
+
+def test_a_dead_child_is_reported_not_awaited(saved_map):
+    folder, _ = saved_map
+    camera = PinholeCamera(32, 32, 30.0, 30.0, 15.5, 15.5)
+    proc = RenderProcess("uavloc.render.process:geomap_scene", (str(folder),))
+    proc._process.kill()
+    proc._process.join(timeout=10)
+    with pytest.raises(UavlocError, match="render process died"):
+        proc.render(camera, _nadir(0.0, 0.0, 150.0))
+    proc.close()
