@@ -246,7 +246,7 @@ def localize_sequence(
     frames = sequence_frames(seq, obs, fps)
     cfg = LocalizerConfig.from_model(extractor.preprocessing, **{"seed": seed, **(localizer or {})})
     factory = (
-        make_process_renderer_factory(seq.folder, map_path)
+        make_process_renderer_factory(seq.folder, map_path, device_index=render_device)
         if render_process
         else make_renderer_factory(scene)
     )
