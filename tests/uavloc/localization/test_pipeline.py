@@ -46,3 +46,20 @@ def test_target_file_layouts_and_errors(tmp_path):
         read_target_file(path, frame)
     with pytest.raises(DataError, match="missing target file"):
         read_target_file(tmp_path / "nope.txt", frame)
+
+
+def test_render_device_reaches_the_render_process(tiny_world_root, monkeypatch):
+    import uavloc.localization.pipeline as pipeline
+    from uavloc.localization.extractor import GreyExtractor
+
+    seen = {}
+
+    def factory(sequence, map_path=None, near_m=1.0, far_m=20000.0, device_index=None):
+        seen["device_index"] = device_index
+        raise DataError("stop here (test)")
+
+    monkeypatch.setattr(pipeline, "make_process_renderer_factory", factory)
+    seq = find_sequences(tiny_world_root)[0]
+    with pytest.raises(DataError, match="stop here"):
+        pipeline.localize_sequence(GreyExtractor(), seq, render_device=3, plots=False)
+    assert seen == {"device_index": 3}
