@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks._common import machine, print_table  # noqa: E402
 from uavloc.localization.extractor import FeatureExtractor  # noqa: E402
-from uavloc.quantize import calibration_images  # noqa: E402
+from uavloc.quantize import calibration_images, feature_agreement  # noqa: E402
 
 
 def main() -> None:
@@ -41,20 +41,18 @@ def main() -> None:
     for size in args.sizes:
         w, h = (int(v) for v in size.split("x"))
         image = np.ascontiguousarray(cv2.resize(frame, (w, h), interpolation=cv2.INTER_AREA))
-        reference = None
         for path in args.model:
+            agreement = feature_agreement(args.model[0], path, [image])
+            cos = [agreement[name] for name in sorted(agreement) if name.startswith("features")]
             for threads in args.threads:
                 ex = FeatureExtractor(path, intra_op_threads=threads)
                 for _ in range(3):
-                    pyramid = ex([image])[0]
+                    ex([image])
                 times = []
                 for _ in range(args.runs):
                     t = time.perf_counter()
                     ex([image])
                     times.append(time.perf_counter() - t)
-                if reference is None:
-                    reference = pyramid
-                cos = [float(np.mean(np.sum(a[0] * b[0], -1))) for a, b in zip(reference, pyramid)]
                 rows.append([size, Path(path).name, threads, 1e3 * float(np.median(times)),
                              " / ".join(f"{c:.3f}" for c in cos)])  # fmt: skip
     print_table(

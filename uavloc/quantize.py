@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from uavloc.errors import DataError, InputError, ModelFileError
+from uavloc.localization.extractor import network_input
 from uavloc.model import read_metadata
 
 QUANTIZABLE_FAMILIES = ("pilot",)
@@ -64,9 +65,7 @@ def calibration_images(
 
 
 def _batches(images: Iterable[np.ndarray]) -> list[dict[str, np.ndarray]]:
-    return [
-        {"image": (im.astype(np.float32).transpose(2, 0, 1)[None] * np.float32(1 / 255))} for im in images
-    ]
+    return [{"image": network_input([im])} for im in images]
 
 
 def feature_agreement(float_model: str | os.PathLike, quant_model: str | os.PathLike,

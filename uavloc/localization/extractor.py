@@ -13,6 +13,12 @@ from uavloc.errors import InputError
 Pyramid = list[tuple[np.ndarray, np.ndarray]]  # coarse to fine: features [h,w,C], confidence [h,w]
 
 
+def network_input(images: Sequence[np.ndarray]) -> np.ndarray:
+    """uint8 RGB images [H,W,3] of one size -> the exported graph's ``image`` [B,3,H,W] in [0, 1]."""
+    batch = np.stack(images).astype(np.float32).transpose(0, 3, 1, 2) * np.float32(1 / 255)
+    return np.ascontiguousarray(batch)
+
+
 class FeatureExtractor:
     """``FeatureExtractor("pilot.onnx")(images)`` -> one pyramid per image (refuses other families)."""
 
@@ -51,8 +57,7 @@ class FeatureExtractor:
                 f"images must be RGB [H,W,3] with H and W multiples of {self.multiple}, got {(H, W, *ch)}; "
                 "resize to a working size first (uavloc.localization.working_camera)"
             )
-        batch = np.stack(images).astype(np.float32).transpose(0, 3, 1, 2) * np.float32(1 / 255)
-        out = self.model.run(image=np.ascontiguousarray(batch))
+        out = self.model.run(image=network_input(images))
         pyramids = []
         for b in range(len(images)):
             levels = []
