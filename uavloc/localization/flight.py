@@ -3,15 +3,16 @@
 The render thread renders the reference view of frame ``i`` (RGB + depth) at the motion model's
 prediction made from the estimate of frame ``i - lag`` (a fixed lag, 2 by default), extracts its
 features and samples its anchors; the localisation thread runs JNGO from the prediction made from
-frame ``i - 1``; a third thread extracts the query features ahead (they need no pose). They overlap
-on two cores. With ``reference_every = K > 1`` a reference serves up to K frames (re-rendered early
-on a move, a turn or a rejection) and the render lag grows by K - 1, so the next reference renders
-while the reused ones are solved. Outputs come out in frame order whatever the speed of any
-thread: hand-overs are bounded queues in frame order, and the render thread waits for nothing but
-the estimate ``lag`` frames back, which the localisation thread has always published before it
-asks for the next render (no cycle, no deadlock, and rows that do not depend on timing). A frame
-that cannot be read, a render that fails, or an estimate that is rejected gets a row with the
-reason, the motion prediction as its pose, and widens the next search.
+frame ``i - 1``; query-feature threads extract the query features ahead (they need no pose). With
+``reference_every = K > 1`` a reference serves up to K frames: scheduled references (frames 0, K,
+2K, ...) render ahead, from the estimate ``lag + K - 1`` back, while the reused frames are solved,
+and a reference is re-rendered early, within ``lag``, after a rejection, a move or a turn. Outputs
+come out in frame order whatever the speed of any thread: hand-overs are bounded queues in frame
+order, and every decision reads estimates at fixed frame offsets that the localisation thread has
+always published before it asks for the reference that needs them (no cycle, no deadlock, and rows
+that do not depend on timing). A frame that cannot be read, a render that fails, or an estimate
+that is rejected gets a row with the reason, the motion prediction as its pose, and widens the
+next search.
 """
 
 from __future__ import annotations
@@ -44,9 +45,7 @@ RenderFn = Callable[[PinholeCamera, np.ndarray], Any]  # (camera, T_cw) -> objec
 class FlightConfig:
     """How the tracker runs; every number a user may tune."""
 
-    lag: int = (
-        2  # frames between the estimate a reference is rendered from and its query (+ reference_every - 1)
-    )
+    lag: int = 2  # frames between the estimate a reference is rendered from and its query
     queue_size: int = 2  # rendered references waiting for the localiser
     max_jump_m: float = 30.0  # reject an estimate this far from the prediction (per second of gap, +)
     max_jump_deg: float = 20.0
