@@ -62,31 +62,60 @@ def gt_masks(seq: Path):
     return out
 
 
+def instance_ids_by_iou(
+    pred: np.ndarray, gt: np.ndarray, gt_ids: np.ndarray, min_iou: float = 0.5
+) -> np.ndarray:
+    """Ground-truth instance id of each predicted mask (best mask IoU >= min_iou, else -1): scores matches."""
+    if len(pred) == 0 or len(gt) == 0:
+        return np.full(len(pred), -1, dtype=np.int64)
+    a = pred.reshape(len(pred), -1).astype(np.float32)
+    b = gt.reshape(len(gt), -1).astype(np.float32)
+    inter = a @ b.T
+    iou = inter / (a.sum(1)[:, None] + b.sum(1)[None] - inter + 1e-9)
+    best = iou.argmax(1)
+    return np.where(iou[np.arange(len(pred)), best] >= min_iou, np.asarray(gt_ids)[best], -1)
+
+
 def segment_flight(seq: Path, maskrcnn: str | None):
+    """Segments of every frame of a flight, and the mean seconds per frame of masks + extraction."""
     items, camera, scale = read_rgbd_sequence(seq)
+    table = gt_masks(seq)
     if maskrcnn:
         front = SegmentFrontEnd.from_onnx(maskrcnn, camera)
+        segment = front.masks
     else:
-        table = gt_masks(seq)
         names = [c["name"] for c in json.loads((seq / "annotations.json").read_text())["categories"]]
         front = SegmentFrontEnd(None, camera, class_names=names)  # names: People is dropped (dynamic)
-    frames = []
+    frames, busy, scoring = [], 0.0, [0.0]
     for it in items:
-        if not maskrcnn:
-            front.masks = lambda rgb, r=table[it.name]: r
+        gt = table[it.name]
+        if maskrcnn:  # predicted masks, each scored against the generator's instances by mask IoU
+
+            def masks_with_ids(rgb, gt=gt):
+                masks, labels, scores = segment(rgb)
+                start = time.perf_counter()
+                ids = instance_ids_by_iou(masks, gt[0], gt[3])
+                scoring[0] += time.perf_counter() - start  # not part of the loop's cost
+                return masks, labels, scores, ids
+
+            front.masks = masks_with_ids
+        else:
+            front.masks = lambda rgb, r=gt: r
         rgb, depth = load_rgbd(it, scale)
+        start = time.perf_counter()
         frames.append(front(rgb, depth, it.t, it.T_wc))
-    return frames, camera
+        busy += time.perf_counter() - start
+    return frames, camera, (busy - scoring[0]) / max(len(items), 1)
 
 
 def describe(frames, kind):
     codes = np.random.default_rng(0).standard_normal((4096, 16))
     for f in frames:
         if kind == "oracle":  # per-instance code + noise: isolates geometry from descriptor quality
-            f.descriptors = (
-                codes[f.instance_ids % 4096]
-                + 0.05 * np.random.default_rng(len(f)).standard_normal((len(f), 16))
-            ).astype(np.float32)
+            rng = np.random.default_rng(len(f))
+            code = np.where((f.instance_ids >= 0)[:, None], codes[f.instance_ids % 4096],
+                            rng.standard_normal((len(f), 16)))  # a mask of no instance matches nothing  # fmt: skip
+            f.descriptors = (code + 0.05 * rng.standard_normal((len(f), 16))).astype(np.float32)
             continue
         if len(f) == 0:
             f.descriptors = np.zeros((0, 7 if kind == "eigen" else kind.descriptor_dim), np.float32)
@@ -117,8 +146,11 @@ def main() -> None:
     start = time.perf_counter()
     write_indoor_dataset(root, cfg)  # resumable: an existing flight is kept
     print(f"indoor room rendered/loaded in {time.perf_counter() - start:.1f} s")
-    mapping, camera = segment_flight(root / "room000_mapping", args.maskrcnn)
-    testing, _ = segment_flight(root / "room000_testing", args.maskrcnn)
+    mapping, camera, _ = segment_flight(root / "room000_mapping", args.maskrcnn)
+    testing, _, front_s = segment_flight(root / "room000_testing", args.maskrcnn)
+    print(
+        f"front end ({'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks + extraction): {1000 * front_s:.1f} ms/frame"
+    )
     T_wc = np.stack([f.T_wc for f in testing])
     t = np.array([f.t for f in testing])
     T_wb = T_wc @ invert(T_BC_FORWARD)
@@ -161,7 +193,8 @@ def main() -> None:
                          f"{np.mean([r['kind'] == 'pose' for r in ge4]) if ge4 else float('nan'):.3f}",
                          f"{np.mean([r['accepted'] for r in dg]):.3f}", e["position_rmse_m"],
                          *[f"{v:.3f}" for v in e["position_rmse_axis_m"]], e["attitude_rmse_deg"], e["max_position_error_m"],
-                         f"{len(dg) / res.stats['wall_s']:.0f}", f"{1.0 / desc_s:.0f}"])  # fmt: skip
+                         f"{len(dg) / res.stats['wall_s']:.0f}", f"{1.0 / desc_s:.0f}",
+                         f"{1.0 / (front_s + desc_s + res.stats['wall_s'] / len(dg)):.1f}"])  # fmt: skip
             if first and args.plots:
                 from uavloc.navigation.outputs import plot_run
 
@@ -174,7 +207,8 @@ def main() -> None:
         f"Rendered indoor room, {args.seconds:.0f} s testing flight at 30 Hz, {'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks "
         f"(IMU only: RMSE {dr['position_rmse_m']:.2f} m, final {dr['final_position_error_m']:.2f} m)",
         ["descriptor", "centroids", "map segs", "match prec", "match recall", "PnP success", "accepted", "pos RMSE m",
-         "x", "y", "z", "att RMSE deg", "max err m", "loop frames/s", "descriptor frames/s"],
+         "x", "y", "z", "att RMSE deg", "max err m", "loop frames/s", "descriptor frames/s",
+         "full loop frames/s"],
         rows,
     )  # fmt: skip
 

@@ -21,6 +21,9 @@ train: true
 test: true
 # null: fresh run; last: resume logs/train/<run_name>/checkpoints/last.ckpt; or a .ckpt path.
 ckpt_path: null
+# Fine-tune: start from the weights of a .ckpt of the same family (tensors matched by name and shape),
+# with a fresh optimizer, schedule and step count. Not with ckpt_path.
+init_from: null
 # A fresh run into a folder that already holds checkpoints is refused unless this is true.
 overwrite: false
 # The metric ModelCheckpoint keeps the best of (experiments set their own).

@@ -45,16 +45,22 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return checkpoint
 
 
-def load_task(path: str | Path, expected_family: str | None = None) -> tuple[Any, dict[str, Any]]:
-    """Rebuild the Lightning task from the model config stored in the checkpoint and load its weights."""
+def check_family(path: str | Path, expected_family: str | None, what: str = "ckpt_path") -> dict[str, Any]:
+    """The checkpoint at ``path``, refused (one line) when it belongs to another model family."""
     checkpoint = read_checkpoint(path)
-    meta = checkpoint["uavloc"]
-    family = meta.get("family", "")
+    family = checkpoint["uavloc"].get("family", "")
     if expected_family and family != expected_family:
         raise ConfigError(
-            f"{path}: checkpoint of the '{family}' family, but the experiment is '{expected_family}'; "
-            f"pass a checkpoint trained with this experiment"
+            f"{what}={path}: checkpoint of the '{family}' family, but the experiment is '{expected_family}'; "
+            f"pass a checkpoint trained with this family's experiment"
         )
+    return checkpoint
+
+
+def load_task(path: str | Path, expected_family: str | None = None) -> tuple[Any, dict[str, Any]]:
+    """Rebuild the Lightning task from the model config stored in the checkpoint and load its weights."""
+    checkpoint = check_family(path, expected_family)
+    meta = checkpoint["uavloc"]
     config = meta.get("config") or {}
     if "model" not in config:
         raise DataError(
@@ -68,3 +74,22 @@ def load_task(path: str | Path, expected_family: str | None = None) -> tuple[Any
         )
     task.run_config = config
     return task, checkpoint
+
+
+def init_weights(task: Any, path: str | Path, expected_family: str | None = None) -> tuple[int, list[str]]:
+    """Fine-tuning start: copy a checkpoint's tensors that match ``task`` by name and shape.
+
+    Unlike ``ckpt_path`` (resume: optimizer, schedule and step come back too), only weights are taken;
+    the run starts its own schedule at step 0. Returns (tensors loaded, names skipped). A checkpoint of
+    another family, or one sharing no tensor with the task, is refused.
+    """
+    checkpoint = check_family(path, expected_family, "init_from")
+    own = task.state_dict()
+    taken = {k: v for k, v in checkpoint["state_dict"].items() if k in own and own[k].shape == v.shape}
+    if not taken:
+        raise ConfigError(
+            f"init_from={path}: no tensor matches this model by name and shape; pass matching weights"
+        )
+    task.load_state_dict(taken, strict=False)
+    skipped = sorted(set(own) - set(taken))
+    return len(taken), skipped

@@ -14,7 +14,7 @@ import pytorch_lightning as pl
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from train.checkpoint import load_task, resolve_checkpoint
+from train.checkpoint import check_family, init_weights, load_task, resolve_checkpoint
 from train.config_check import check_targets, resolve_or_explain
 from uavloc.errors import ConfigError, UavlocError
 from uavloc.io_atomic import write_json_atomic
@@ -102,9 +102,22 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             f"{output_dir} already holds checkpoints: resume with ckpt_path=last, "
             f"start another run with run_name=<new name>, or pass overwrite=true"
         )
+    init_path, family = None, family_of_task(OmegaConf.select(cfg, "model._target_"))
+    if cfg.get("init_from"):  # checked before the data is built: a wrong file fails at once
+        if ckpt_path is not None:
+            raise ConfigError(
+                "init_from and ckpt_path both given: ckpt_path resumes a run, init_from starts one; pass one"
+            )
+        init_path = resolve_checkpoint(cfg.init_from, output_dir)
+        check_family(init_path, family, "init_from")
     datamodule = build_datamodule(cfg)
     task = instantiate(cfg.model, _convert_="all")
     task.run_config = OmegaConf.to_container(cfg, resolve=True)
+    if init_path is not None:
+        loaded, skipped = init_weights(task, init_path, family)
+        log.info(
+            "init_from %s: %d tensors loaded, %d kept fresh %s", init_path, loaded, len(skipped), skipped[:5]
+        )
     trainer = build_trainer(cfg)
     if cfg.get("train", True):
         trainer.fit(task, datamodule=datamodule, ckpt_path=str(ckpt_path) if ckpt_path else None)
