@@ -32,6 +32,8 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._common import machine, print_table  # noqa: E402
 
 REFERENCE = "resnet50_fpn"
+# Named variants of a backbone: (backbone, extra overrides).
+VARIANTS = {"mobileone_s0_fpn_p2": ("mobileone_s0_fpn", ["model.net.fpn_min_stride=4"])}
 FULL_HEADS = [
     "model.net.fpn_channels=256",
     "model.net.representation_size=1024",
@@ -55,9 +57,10 @@ def _data_args(a) -> list[str]:
     ]
 
 
-def _model_args(a, backbone: str) -> list[str]:
+def _model_args(a, name: str) -> list[str]:
+    backbone, extra = VARIANTS.get(name, (name, []))
     short = a.height
-    args = [
+    args = extra + [
         f"model.net.backbone={backbone}",
         f"model.net.min_size={short}",
         f"model.net.max_size={a.width}",
@@ -244,8 +247,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--stage", choices=["data", "train", "report", "all"], default="all")
     p.add_argument(
-        "--backbones", nargs="+", default=["mobilenet_v3_large_fpn", "mobileone_s0_fpn", REFERENCE]
-    )
+        "--backbones", nargs="+", help=f"backbones or named variants ({', '.join(VARIANTS)})",
+        default=["mobilenet_v3_large_fpn", "mobileone_s0_fpn", "mobileone_s0_fpn_p2", REFERENCE],
+    )  # fmt: skip
     p.add_argument("--data", default=str(ROOT / "data" / "bench" / "indoor_160"))
     p.add_argument("--logs", default=str(ROOT / "logs" / "bench_maskrcnn"))
     p.add_argument("--rooms", type=int, default=8)

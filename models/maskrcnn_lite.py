@@ -5,7 +5,8 @@ Backbones (``backbone=``):
 - ``mobilenet_v3_large_fpn``: torchvision MobileNetV3-Large, its last two stages (strides 16/32)
   into an FPN plus a max-pool level, as torchvision's ``fasterrcnn_mobilenet_v3_large_fpn``;
 - ``mobileone_s0_fpn``: the project's timm MobileOne-S0 encoder (as in ``models/mobileone_unet``),
-  strides 8/16/32 into an FPN plus a max-pool level; reparameterised before export;
+  strides 8/16/32 (``fpn_min_stride=4``: 4/8/16/32, the P2 level small segments need) into an FPN
+  plus a max-pool level; reparameterised before export;
 - ``resnet50_fpn``: torchvision's ResNet-50 FPN (the thesis's model; the benchmark's reference).
 
 Lite settings (input size, RPN proposals, box representation size, mask head width, detections
@@ -156,6 +157,7 @@ class MaskRCNNLite(nn.Module):
         image_mean: Sequence[float] = IMAGENET_MEAN,
         image_std: Sequence[float] = IMAGENET_STD,
         export_size: Sequence[int] = (240, 320),
+        fpn_min_stride: int = 8,
     ):
         super().__init__()
         self.class_names = [str(c) for c in class_names]
@@ -170,8 +172,11 @@ class MaskRCNNLite(nn.Module):
             )
             featmaps = ["0", "1"]
         elif backbone == "mobileone_s0_fpn":
-            body = TimmFPNBackbone("mobileone_s0", (2, 3, 4), int(fpn_channels), backbone_weights_path)
-            featmaps = ["0", "1", "2"]
+            if int(fpn_min_stride) not in (4, 8):
+                raise ValueError(f"fpn_min_stride={fpn_min_stride}: MobileOne-S0 FPN starts at stride 4 or 8")
+            indices = (1, 2, 3, 4) if int(fpn_min_stride) == 4 else (2, 3, 4)  # timm stages at strides 4..32
+            body = TimmFPNBackbone("mobileone_s0", indices, int(fpn_channels), backbone_weights_path)
+            featmaps = [str(i) for i in range(len(indices))]
         else:
             # Trained BN (not torchvision's frozen BN, which assumes pretrained statistics).
             body = resnet_fpn_backbone(

@@ -7,6 +7,8 @@ net:
   # mobilenet_v3_large_fpn | mobileone_s0_fpn | resnet50_fpn (the thesis's, the benchmark reference)
   backbone: mobilenet_v3_large_fpn
   fpn_channels: 128
+  # First FPN level of mobileone_s0_fpn: 8 (strides 8/16/32) or 4 (adds the stride-4 P2 level).
+  fpn_min_stride: 8
   trainable_backbone_layers: 6
   # Test-time short side / long-side cap; training picks one of min_size_train per image (random resize).
   min_size: 480

@@ -48,6 +48,19 @@ def test_train_step_and_eval_outputs(backbone):
     assert out["masks"].shape[1:] == (1, 70, 90) and len(out["boxes"]) <= 8
 
 
+def test_mobileone_p2_level_adds_the_stride_4_map():
+    image = torch.rand(1, 3, 64, 96)
+    strides = {}
+    for first in (8, 4):
+        net = MaskRCNNLite(backbone="mobileone_s0_fpn", fpn_min_stride=first, **TINY).eval()
+        with torch.no_grad():
+            maps = net.detector.backbone(image)
+        strides[first] = [64 // f.shape[-2] for f in maps.values()]
+    assert strides[8] == [8, 16, 32, 64] and strides[4] == [4, 8, 16, 32, 64]  # + the max-pool level
+    with pytest.raises(ValueError, match="fpn_min_stride"):
+        MaskRCNNLite(backbone="mobileone_s0_fpn", fpn_min_stride=2, **TINY)
+
+
 def test_weights_files_are_local_and_partial(tmp_path):
     net = MaskRCNNLite(**TINY)
     path = tmp_path / "w.pth"
