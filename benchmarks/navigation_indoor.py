@@ -135,6 +135,10 @@ def main() -> None:
     ap.add_argument("--model", help="segmap .onnx")
     ap.add_argument("--maskrcnn", help="maskrcnn .onnx (default: ground-truth masks)")
     ap.add_argument("--plots", help="folder for Fig. 3.20-3.23 style plots of the first run")
+    ap.add_argument(
+        "--write-euroc",
+        help="also write the testing flight's IMU and ground truth as EuRoC CSVs here (for uavloc navigate)",
+    )
     args = ap.parse_args()
     from datasets.synth.indoor import IndoorConfig, write_indoor_dataset
 
@@ -157,6 +161,14 @@ def main() -> None:
     traj = Trajectory(t, T_wb[:, :3, 3], matrix_to_quat(T_wb[:, :3, :3]))
     imu, truth, _ = synthesize_imu(traj, rate_hz=200.0, seed=1)
     t_imu = imu.seconds()
+    if args.write_euroc:  # same clock as the frames' timestamp_s (t0 = 0 ns)
+        from uavloc.imu.euroc import GroundTruth, write_euroc_groundtruth, write_euroc_imu
+
+        out = Path(args.write_euroc)
+        write_euroc_imu(out / "imu0" / "data.csv", imu)
+        write_euroc_groundtruth(out / "state_groundtruth_estimate0" / "data.csv",
+                                GroundTruth(imu.t_ns, truth.p, truth.q, truth.v))  # fmt: skip
+        print(f"EuRoC IMU + ground truth of the testing flight: {out}")
     for f in testing:
         f.T_wc = None  # the navigator must not see the poses
     print(f"mapping: {len(mapping)} frames, {sum(len(f) for f in mapping)} segments; testing: {len(testing)} frames, "
