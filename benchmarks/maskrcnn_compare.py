@@ -116,8 +116,9 @@ def stage_train(a) -> None:
     ]
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "1"}
     start = time.perf_counter()
-    procs = {}
+    procs, elapsed = {}, {}
     for backbone in todo:
+        started = time.perf_counter()
         print("$", " ".join(_train_cmd(a, backbone)), flush=True)
         log = open(Path(a.logs) / f"train_{backbone}.log", "w")
         procs[backbone] = subprocess.Popen(
@@ -125,12 +126,13 @@ def stage_train(a) -> None:
         )
         if not a.max_time:  # sequential when the budget is epochs
             procs[backbone].wait()
+            elapsed[backbone] = time.perf_counter() - started
     for backbone, proc in procs.items():
         if proc.wait() != 0:
             raise SystemExit(f"{backbone}: training failed; see {a.logs}/train_{backbone}.log")
         out = Path(a.logs) / "train" / f"bench_{backbone}"
         metrics = json.loads((out / "metrics.json").read_text())
-        metrics["wall_s"] = time.perf_counter() - start
+        metrics["wall_s"] = elapsed.get(backbone, time.perf_counter() - start)  # parallel: the shared wall
         (out / "bench.json").write_text(json.dumps(metrics, indent=2))
         print(f"{backbone}: done, test segm mAP {metrics['metrics'].get('test/segm_mAP')}")
 
@@ -248,7 +250,7 @@ def main() -> None:
     p.add_argument("--stage", choices=["data", "train", "report", "all"], default="all")
     p.add_argument(
         "--backbones", nargs="+", help=f"backbones or named variants ({', '.join(VARIANTS)})",
-        default=["mobilenet_v3_large_fpn", "mobileone_s0_fpn", "mobileone_s0_fpn_p2", REFERENCE],
+        default=["mobilenet_v3_large_fpn", "mobileone_s0_fpn", REFERENCE],
     )  # fmt: skip
     p.add_argument("--data", default=str(ROOT / "data" / "bench" / "indoor_160"))
     p.add_argument("--logs", default=str(ROOT / "logs" / "bench_maskrcnn"))

@@ -61,7 +61,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=300)
     p.add_argument("--max-minutes", type=float, default=10.0)
     p.add_argument("--lr", type=float, default=0.02)
-    p.add_argument("--backbone", default="mobilenet_v3_large_fpn")
+    p.add_argument("--backbone", default="mobileone_s0_fpn")
     a = p.parse_args()
     torch.manual_seed(0)
     dm = InstanceSegDataModule(annotations=a.data, num_workers=0, synthesize_if_missing=True,

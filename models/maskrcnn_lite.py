@@ -132,7 +132,7 @@ class MaskRCNNLite(nn.Module):
     def __init__(
         self,
         class_names: Sequence[str],
-        backbone: str = "mobilenet_v3_large_fpn",
+        backbone: str = "mobileone_s0_fpn",
         fpn_channels: int = 128,
         trainable_backbone_layers: int = 6,
         min_size: int = 480,

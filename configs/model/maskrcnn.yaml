@@ -4,8 +4,9 @@ net:
   _target_: models.maskrcnn_lite.MaskRCNNLite
   # null takes the class names from the COCO file of the data.
   class_names: null
-  # mobilenet_v3_large_fpn | mobileone_s0_fpn | resnet50_fpn (the thesis's, the benchmark reference)
-  backbone: mobilenet_v3_large_fpn
+  # mobileone_s0_fpn (chosen by benchmarks/maskrcnn_compare.py) | mobilenet_v3_large_fpn |
+  # resnet50_fpn (the thesis's, the benchmark reference)
+  backbone: mobileone_s0_fpn
   fpn_channels: 128
   # First FPN level of mobileone_s0_fpn: 8 (strides 8/16/32) or 4 (adds the stride-4 P2 level).
   fpn_min_stride: 8

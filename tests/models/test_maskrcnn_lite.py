@@ -67,9 +67,12 @@ def test_weights_files_are_local_and_partial(tmp_path):
     torch.save(net.state_dict(), path)
     other = MaskRCNNLite(**{**TINY, "class_names": ["a", "b"]}, weights_path=str(path))
     # the predictor shapes differ (3 vs 2 classes) and are skipped; the backbone is loaded
-    a = net.detector.backbone.body["0"][0].weight
-    b = other.detector.backbone.body["0"][0].weight
-    assert torch.equal(a, b)
+    ours, theirs = net.detector.backbone.body.state_dict(), other.detector.backbone.body.state_dict()
+    first_conv = next(k for k, v in ours.items() if v.ndim == 4)
+    assert torch.equal(ours[first_conv], theirs[first_conv])
+    assert not torch.equal(  # and it is a load, not a coincidence of seeds
+        ours[first_conv], MaskRCNNLite(**TINY).detector.backbone.body.state_dict()[first_conv]
+    )
     with pytest.raises(FileNotFoundError, match="weights file not found"):
         MaskRCNNLite(**TINY, weights_path=str(tmp_path / "missing.pth"))
     with pytest.raises(ValueError, match="backbone"):
