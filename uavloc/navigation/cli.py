@@ -74,10 +74,12 @@ def run_build_map(args: argparse.Namespace) -> int:
         frames, camera, _ = _frames_from_rgbd(args.frames, args.segmenter)
     describe = _describer(args.descriptor)
     for f in frames:
-        if describe is not None and len(f):
-            f.descriptors = describe(f.segments())
+        if describe is not None:  # a frame without segments gets a [0, D] array
+            f.descriptors = np.asarray(describe(f.segments()), dtype=np.float32)
         elif f.descriptors is None:
-            raise InputError(f"{args.segments}: segments have no descriptors; pass --descriptor segmap.onnx")
+            raise InputError(
+                f"{args.segments or args.frames}: segments have no descriptors; pass --descriptor segmap.onnx"
+            )
     gmap = build_global_map(
         frames,
         merge_radius_m=args.merge_radius,

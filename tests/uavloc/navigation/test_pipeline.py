@@ -94,3 +94,30 @@ def test_cli_build_map_and_navigate(tmp_path, flight, capsys):
     assert main(["navigate", "--map", str(tmp_path / "nope.npz"), "--imu", str(tmp_path / "imu0"),
                  "--segments", str(tmp_path / "frames.npz"), "--out", str(out)]) == 2  # fmt: skip
     assert "build-map" in capsys.readouterr().err
+
+
+def test_cli_build_map_describes_frames_without_segments(tmp_path, flight, monkeypatch):
+    """A mapping frame where the segmenter found nothing gets a [0, D] descriptor array, not an error."""
+    import copy
+
+    from uavloc.navigation import cli
+    from uavloc.navigation.maps import FrameSegments, SegmentMap
+
+    frames = [copy.copy(f) for f in flight.mapping_frames[:6]]
+    for f in frames:
+        f.descriptors = None
+    empty = FrameSegments.from_list(frames[-1].t + 0.2, [], [], [], T_wc=frames[-1].T_wc)
+    save_frames(tmp_path / "mapping.npz", [*frames, empty], flight.camera)
+    seen = []
+
+    def describe(segments):  # a numpy stand-in for the SegMap model: centroid + extent
+        seen.append(len(segments))
+        return np.array([np.r_[s.mean(0), np.ptp(s, 0)] for s in segments], np.float32).reshape(-1, 6)
+
+    monkeypatch.setattr(cli, "_describer", lambda path: describe if path else None)
+    args = ["build-map", "--segments", str(tmp_path / "mapping.npz"), "--descriptor", "fake.onnx",
+            "--out", str(tmp_path / "map.npz")]  # fmt: skip
+    assert main(args) == 0
+    assert seen[-1] == 0 and len(seen) == len(frames) + 1
+    gmap = SegmentMap.load(tmp_path / "map.npz")
+    assert len(gmap) > 0 and gmap.descriptors.shape[1] == 6
