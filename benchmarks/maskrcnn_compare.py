@@ -3,6 +3,7 @@
     python benchmarks/maskrcnn_compare.py --stage all        # generate, train, export, score, time
     python benchmarks/maskrcnn_compare.py --stage train --backbones mobilenet_v3_large_fpn resnet50_fpn
     python benchmarks/maskrcnn_compare.py --stage report     # score + latency of finished runs
+    python benchmarks/maskrcnn_compare.py --stage train --backbones mobileone_s0_fpn_p2   # a named variant (+ P2 level)
 
 Stages: ``data`` writes the synthetic indoor rooms (`datasets.synth.indoor`) at ``--width x
 --height``; ``train`` runs ``python -m train experiment=maskrcnn_synth`` once per backbone with the
