@@ -5,7 +5,7 @@ Backbones (``backbone=``):
 - ``mobilenet_v3_large_fpn``: torchvision MobileNetV3-Large, its last two stages (strides 16/32)
   into an FPN plus a max-pool level, as torchvision's ``fasterrcnn_mobilenet_v3_large_fpn``;
 - ``mobileone_s0_fpn``: the project's timm MobileOne-S0 encoder (as in ``models/mobileone_unet``),
-  strides 8/16/32 (``fpn_min_stride=4``: 4/8/16/32, the P2 level small segments need) into an FPN
+  strides 4/8/16/32 (``fpn_min_stride=4``, the default: the P2 level small segments need; 8 drops it) into an FPN
   plus a max-pool level; reparameterised before export;
 - ``resnet50_fpn``: torchvision's ResNet-50 FPN (the thesis's model; the benchmark's reference).
 
@@ -157,7 +157,7 @@ class MaskRCNNLite(nn.Module):
         image_mean: Sequence[float] = IMAGENET_MEAN,
         image_std: Sequence[float] = IMAGENET_STD,
         export_size: Sequence[int] = (240, 320),
-        fpn_min_stride: int = 8,
+        fpn_min_stride: int = 4,
     ):
         super().__init__()
         self.class_names = [str(c) for c in class_names]

@@ -8,8 +8,9 @@ net:
   # resnet50_fpn (the thesis's, the benchmark reference)
   backbone: mobileone_s0_fpn
   fpn_channels: 128
-  # First FPN level of mobileone_s0_fpn: 8 (strides 8/16/32) or 4 (adds the stride-4 P2 level).
-  fpn_min_stride: 8
+  # First FPN level of mobileone_s0_fpn: 4 (strides 4/8/16/32; 3.7x the segm mAP of 8 in
+  # benchmarks/maskrcnn_compare.py at 2x its latency) or 8 (strides 8/16/32).
+  fpn_min_stride: 4
   trainable_backbone_layers: 6
   # Test-time short side / long-side cap; training picks one of min_size_train per image (random resize).
   min_size: 480
