@@ -76,14 +76,14 @@ def load_task(path: str | Path, expected_family: str | None = None) -> tuple[Any
     return task, checkpoint
 
 
-def init_weights(task: Any, path: str | Path, expected_family: str | None = None) -> tuple[int, list[str]]:
-    """Fine-tuning start: copy a checkpoint's tensors that match ``task`` by name and shape.
+def init_weights(task: Any, checkpoint: dict[str, Any], path: str | Path) -> tuple[int, list[str]]:
+    """Fine-tuning start: copy the tensors of ``checkpoint`` (read from ``path`` by ``check_family``)
+    that match ``task`` by name and shape.
 
     Unlike ``ckpt_path`` (resume: optimizer, schedule and step come back too), only weights are taken;
-    the run starts its own schedule at step 0. Returns (tensors loaded, names skipped). A checkpoint of
-    another family, or one sharing no tensor with the task, is refused.
+    the run starts its own schedule at step 0. Returns (tensors loaded, names skipped). A checkpoint
+    sharing no tensor with the task is refused.
     """
-    checkpoint = check_family(path, expected_family, "init_from")
     own = task.state_dict()
     taken = {k: v for k, v in checkpoint["state_dict"].items() if k in own and own[k].shape == v.shape}
     if not taken:

@@ -102,19 +102,20 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             f"{output_dir} already holds checkpoints: resume with ckpt_path=last, "
             f"start another run with run_name=<new name>, or pass overwrite=true"
         )
-    init_path, family = None, family_of_task(OmegaConf.select(cfg, "model._target_"))
+    init_path, init_checkpoint = None, None
+    family = family_of_task(OmegaConf.select(cfg, "model._target_"))
     if cfg.get("init_from"):  # checked before the data is built: a wrong file fails at once
         if ckpt_path is not None:
             raise ConfigError(
                 "init_from and ckpt_path both given: ckpt_path resumes a run, init_from starts one; pass one"
             )
         init_path = resolve_checkpoint(cfg.init_from, output_dir)
-        check_family(init_path, family, "init_from")
+        init_checkpoint = check_family(init_path, family, "init_from")  # read once, loaded below
     datamodule = build_datamodule(cfg)
     task = instantiate(cfg.model, _convert_="all")
     task.run_config = OmegaConf.to_container(cfg, resolve=True)
     if init_path is not None:
-        loaded, skipped = init_weights(task, init_path, family)
+        loaded, skipped = init_weights(task, init_checkpoint, init_path)
         log.info(
             "init_from %s: %d tensors loaded, %d kept fresh %s", init_path, loaded, len(skipped), skipped[:5]
         )

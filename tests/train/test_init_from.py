@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from tests.conftest import TINY_SEGMAP, run_module
-from train.checkpoint import init_weights, load_task, read_checkpoint
+from train.checkpoint import check_family, init_weights, load_task, read_checkpoint
 
 
 def _train(logs, root, run_name, *extra):
@@ -29,7 +29,8 @@ def test_init_from_loads_matching_weights_and_starts_a_fresh_schedule(tmp_path, 
     name = next(k for k, v in changed.items() if v.ndim == 2)
     changed[name] = torch.zeros(3, 3)
     torch.save({**base, "state_dict": changed}, tmp_path / "odd.ckpt")
-    loaded, skipped = init_weights(task, tmp_path / "odd.ckpt", expected_family=base["uavloc"]["family"])
+    odd = check_family(tmp_path / "odd.ckpt", base["uavloc"]["family"], "init_from")
+    loaded, skipped = init_weights(task, odd, tmp_path / "odd.ckpt")
     assert skipped == [name] and loaded == len(changed) - 1
     for key, value in task.state_dict().items():
         if key != name:
