@@ -33,13 +33,18 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._common import machine, print_table  # noqa: E402
 
 REFERENCE = "resnet50_fpn"
-# Named variants of a backbone: (backbone, extra overrides).
-VARIANTS = {"mobileone_s0_fpn_p2": ("mobileone_s0_fpn", ["model.net.fpn_min_stride=4"])}
+# torchvision's full Mask R-CNN heads (the reference's): FPN 256, box head 1024, four 256-ch mask convs.
 FULL_HEADS = [
     "model.net.fpn_channels=256",
     "model.net.representation_size=1024",
     "model.net.mask_head_layers=[256,256,256,256]",
 ]
+# Named variants of a backbone: (backbone, extra overrides). `_wide` isolates the backbone: the
+# lite encoder under the reference's full heads.
+VARIANTS = {
+    "mobileone_s0_fpn_p2": ("mobileone_s0_fpn", ["model.net.fpn_min_stride=4"]),
+    "mobileone_s0_fpn_p2_wide": ("mobileone_s0_fpn", ["model.net.fpn_min_stride=4", *FULL_HEADS]),
+}
 
 
 def _data_args(a) -> list[str]:

@@ -55,6 +55,11 @@ class NavigationConfig:
     refine_max_nn_m: float = 0.25
     refine_min_points: int = 10
     refine_max_points: int = 150  # local points used per segment fit (evenly strided subsample)
+    # Shape check of each match before it updates the filter: the fraction of the local segment's
+    # points whose nearest map point (within refine_max_nn_m, after the fit) lies on the matched map
+    # segment. A bled or wrong mask has a low overlap and a centroid metres off, yet passes the
+    # Mahalanobis gate once the predicted covariance has grown (benchmarks/navigation_indoor.py); 0 = off.
+    min_overlap: float = 0.4
     # 2D point of PnP: "projected_centroid" (the observed centroid, consistent with the refined 3D
     # point) or "mask_centre" (the thesis: mask centre against the map centroid)
     pnp_image_point: str = "projected_centroid"
@@ -62,6 +67,8 @@ class NavigationConfig:
     def __post_init__(self) -> None:
         if self.centroid_refinement not in ("nn", "none"):
             raise ConfigError(f"centroid_refinement={self.centroid_refinement!r}: choose 'nn' or 'none'")
+        if not 0.0 <= self.min_overlap <= 1.0:
+            raise ConfigError(f"min_overlap={self.min_overlap}: a fraction in [0, 1] (0 disables the check)")
         if self.pnp_image_point not in ("projected_centroid", "mask_centre"):
             raise ConfigError(
                 f"pnp_image_point={self.pnp_image_point!r}: choose 'projected_centroid' or 'mask_centre'"

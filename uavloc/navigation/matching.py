@@ -5,7 +5,8 @@ cost of descriptor distance, centroid distance and label consistency, a one-to-o
 cost(i, j) = w_desc * |d_i - d_j| + w_centroid * |c_i - c_j| (m) + w_label * [label_i != label_j]
 
 Candidates are the k nearest map descriptors of each local segment (k = 5 as in the thesis) whose
-centroid lies within ``max_centroid_m`` of the local (EKF-placed) centroid. Geometric consistency:
+centroid lies within ``max_centroid_m`` of the local (EKF-placed) centroid and whose descriptor
+distance is at most ``max_desc_dist`` (off by default: descriptor scales differ between models). Geometric consistency:
 rigid motion keeps distances, so for two matches ``|(|c_i - c_k|) - (|m_i - m_k|)|`` must stay below
 ``consistency_m``; matches are removed worst-first until every remaining pair agrees.
 """
@@ -35,6 +36,7 @@ class MatchConfig:
     w_label: float = 1.0
     max_centroid_m: float = 2.0
     max_cost: float = float("inf")
+    max_desc_dist: float = float("inf")
     consistency_m: float = 0.3
     consistency_rel: float = 0.1
 
@@ -53,6 +55,11 @@ class Matches:
 
     def __len__(self) -> int:
         return len(self.local)
+
+    def subset(self, keep: np.ndarray) -> Matches:
+        """The matches selected by the boolean mask or index array ``keep`` (counts unchanged)."""
+        return Matches(self.local[keep], self.map[keep], self.cost[keep], self.desc_dist[keep],
+                       self.centroid_dist[keep], self.n_candidates, self.n_assigned)  # fmt: skip
 
 
 class SegmentMatcher:
@@ -82,7 +89,7 @@ class SegmentMatcher:
         d_cent = np.linalg.norm(local.centroids_w[:, None, :] - self.map.centroids[rows], axis=-1)
         label_cost = (local.frame.labels[:, None] != self.map.labels[rows]).astype(np.float64)
         cost = cfg.w_desc * d_desc + cfg.w_centroid * d_cent + cfg.w_label * label_cost
-        ok = (d_cent <= cfg.max_centroid_m) & (cost <= cfg.max_cost)
+        ok = (d_cent <= cfg.max_centroid_m) & (cost <= cfg.max_cost) & (d_desc <= cfg.max_desc_dist)
         n_candidates = int(ok.any(axis=1).sum())
         if n_candidates == 0:
             return Matches(empty, empty, np.zeros(0), np.zeros(0), np.zeros(0), 0, 0)
@@ -116,7 +123,4 @@ class SegmentMatcher:
                 break
             worst = np.flatnonzero(votes == votes.max())
             alive[worst[np.argmax(m.cost[worst])]] = False
-        i = np.flatnonzero(alive)
-        return Matches(
-            m.local[i], m.map[i], m.cost[i], m.desc_dist[i], m.centroid_dist[i], m.n_candidates, m.n_assigned
-        )
+        return m.subset(alive)

@@ -28,7 +28,7 @@ from .pnp import body_pose_covariance, solve_segment_pnp
 __all__ = ["Navigator", "NavigationResult", "run_navigation"]
 
 DIAG_FIELDS = (
-    "t", "n_segments", "n_candidates", "n_matches", "n_correct", "kind", "pnp_inliers", "pnp_rms_px",
+    "t", "n_segments", "n_candidates", "n_matches", "n_low_overlap", "n_correct", "kind", "pnp_inliers", "pnp_rms_px",
     "accepted", "mahalanobis2", "gate", "p_pred_x", "p_pred_y", "p_pred_z", "p_meas_x", "p_meas_y", "p_meas_z",
 )  # fmt: skip
 
@@ -75,7 +75,7 @@ class Navigator:
         pred = self.fusion.state_at(frame.t)
         T_wc_pred = pred.T_wb @ self.T_bc
         row = dict.fromkeys(DIAG_FIELDS, float("nan"))
-        row.update(t=frame.t, n_segments=len(frame), n_candidates=0, n_matches=0, n_correct=0, kind="none",
+        row.update(t=frame.t, n_segments=len(frame), n_candidates=0, n_matches=0, n_low_overlap=0, n_correct=0, kind="none",
                    pnp_inliers=0, accepted=False)  # fmt: skip
         row.update(p_pred_x=pred.p[0], p_pred_y=pred.p[1], p_pred_z=pred.p[2])
         if len(frame) == 0:
@@ -90,19 +90,21 @@ class Navigator:
         if gate_m != self.matcher.config.max_centroid_m:
             self.matcher.config = MatchConfig(**{**cfg.match.__dict__, "max_centroid_m": gate_m})
         m = self.matcher.match(local)
-        row.update(n_candidates=m.n_candidates, n_matches=len(m))
+        points_w, seen_c, overlap = self._map_points(local, m)
+        shaped = overlap >= cfg.min_overlap
+        m, points_w, seen_c = m.subset(shaped), points_w[shaped], seen_c[shaped]
+        row.update(n_candidates=m.n_candidates, n_matches=len(m), n_low_overlap=int((~shaped).sum()))
         known = frame.instance_ids[m.local] >= 0
         if known.any():
             row["n_correct"] = int(np.sum(frame.instance_ids[m.local] == self.map.ids[m.map]))
         if len(m) == 0:
             return row
         measurement = None
-        points_w = self._map_points(local, m)
         if cfg.use_pnp and len(m) >= cfg.pnp.min_matches:
             if cfg.pnp_image_point == "mask_centre":
                 uv = frame.centres_px[m.local]
             else:
-                uv = self.camera.project(local.centroids_c[m.local])[0]
+                uv = self.camera.project(seen_c)[0]
             # the matched 3D points carry ~landmark_sigma_m of error: its size in the image at their depth
             z = float(np.median(local.centroids_c[m.local, 2]))
             sigma_px = max(cfg.pnp.sigma_px, self.camera.fx * cfg.landmark_sigma_m / max(z, 0.1))
@@ -120,14 +122,14 @@ class Navigator:
                 measurement = PoseMeasurement(frame.t, p, R, cov)
                 row.update(kind="pose", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
         if measurement is None:  # fewer than 4 matches, or PnP failed: centroid (position) update
-            lever_b = local.centroids_c[m.local] @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
+            lever_b = seen_c @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
             measurement = LandmarkMeasurement(frame.t, points_w, lever_b, cfg.landmark_sigma_m)
             p = np.mean(points_w - lever_b @ pred.R.T, axis=0)
             row.update(kind="landmarks", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
         result = self.fusion.add_measurement(measurement)
         if result is not None and not result.accepted and row["kind"] == "pose":
             # PnP pose gated out (e.g. a wrong match among few): fall back to the per-point-gated centroids
-            lever_b = local.centroids_c[m.local] @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
+            lever_b = seen_c @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
             fallback = LandmarkMeasurement(frame.t, points_w, lever_b, cfg.landmark_sigma_m)
             result = self.fusion.add_measurement(fallback)
             if result is not None:
@@ -139,19 +141,32 @@ class Navigator:
         row["_measurement"] = measurement
         return row
 
-    def _map_points(self, local: LocalMap, m) -> np.ndarray:
-        """World points the local centroids correspond to: the map centroids ("none"), or the local
-        centroids moved by a translation-only nearest-neighbour fit of each local segment to its map
-        segment's points ("nn"; starts at the predicted placement; all segments in one KD-tree query)."""
+    def _map_points(self, local: LocalMap, m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per match: the world point, the same point in the camera frame, and the shape overlap.
+
+        "none" (the thesis): the map centroid and the local segment's centroid. "nn": a
+        translation-only nearest-neighbour fit of each local segment to its map segment's points
+        (from the predicted placement; all segments in one KD-tree query); the point is then the
+        centroid of the local points that landed on the map segment (so the part of a mask that spilt
+        onto the background does not drag it) at its fitted world position. Overlap: the fraction of
+        the local points within ``refine_max_nn_m`` of a point of the matched map segment, at the
+        fitted placement ("nn") or with the two centroids superposed ("none").
+        """
         cfg = self.config
         out = self.map.centroids[m.map].copy()
-        if cfg.centroid_refinement == "none" or len(m) == 0 or self._tree is None:
-            return out
+        seen_c = local.centroids_c[m.local].copy()
+        if len(m) == 0 or self._tree is None:
+            return out, seen_c, np.ones(len(m))
         segs = [local.frame.segment(int(i)) for i in m.local]
         segs = [s[:: max(1, len(s) // cfg.refine_max_points)] for s in segs]
         group = np.repeat(np.arange(len(segs)), [len(s) for s in segs])
-        pts = transform_points(local.T_wc, np.concatenate(segs))
+        pts_c = np.concatenate(segs)
+        pts = transform_points(local.T_wc, pts_c)
         target = m.map[group]
+        if cfg.centroid_refinement == "none":
+            off = out - local.centroids_w[m.local]
+            on = self._on_target(pts + off[group], target)
+            return out, seen_c, _group_fraction(on, group, len(segs))
         off = np.zeros((len(segs), 3))
         fitted = np.zeros(len(segs), dtype=bool)
         data, n_pts = self._tree.data, len(self._tree.data)
@@ -168,8 +183,27 @@ class Navigator:
             diff = data[np.minimum(nn[ok], n_pts - 1)] - moved[ok]
             off[good] += _group_median(diff, group[ok], counts)[good]
             fitted |= good
-        out[fitted] = local.centroids_w[m.local[fitted]] + off[fitted]
-        return out
+        on = self._on_target(pts + off[group], target)
+        overlap = _group_fraction(on, group, len(segs))
+        n_on = np.bincount(group[on], minlength=len(segs))
+        use = fitted & (n_on > 0)
+        if use.any():
+            mean_c = np.stack([np.bincount(group[on], pts_c[on, a], len(segs)) for a in range(3)], 1)
+            seen_c[use] = mean_c[use] / n_on[use, None]
+            out[use] = seen_c[use] @ local.T_wc[:3, :3].T + local.T_wc[:3, 3] + off[use]
+        return out, seen_c, overlap
+
+    def _on_target(self, pts: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Whether each point's nearest map point (within ``refine_max_nn_m``) is on its ``target`` segment."""
+        d, nn = self._tree.query(pts, distance_upper_bound=self.config.refine_max_nn_m)
+        on = np.isfinite(d)
+        on[on] &= self._point_segment[nn[on]] == target[on]
+        return on
+
+
+def _group_fraction(flags: np.ndarray, group: np.ndarray, n: int) -> np.ndarray:
+    """Per group, the fraction of its entries whose flag is set."""
+    return np.bincount(group[flags], minlength=n) / np.maximum(np.bincount(group, minlength=n), 1)
 
 
 def _group_median(values: np.ndarray, group: np.ndarray, counts: np.ndarray) -> np.ndarray:

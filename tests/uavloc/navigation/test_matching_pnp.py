@@ -60,6 +60,22 @@ def test_matching_recovers_correspondences_one_to_one_and_drops_inconsistent():
     assert 11 not in gmap.ids[m3.map] and len(m3) == len(idx) - 1
 
 
+def test_descriptor_distance_gate_refuses_unlike_segments():
+    """A segment whose descriptor is like no map segment's matches the nearest one by place unless
+    ``max_desc_dist`` is set; the kept matches are a subset with the same counts."""
+    gmap, rng = _world()
+    T_wc = make_pose(so3_exp([0.1, 0.2, 0.3]), [0.2, -0.1, 1.0])
+    idx = np.array([0, 2, 3, 5])
+    frame = _frame_of(gmap, idx, T_wc, rng)
+    frame.descriptors[0] = 10.0  # far from every map descriptor (unit normal codes)
+    loose = SegmentMatcher(gmap).match(local_map(frame, T_wc))
+    gated = SegmentMatcher(gmap, MatchConfig(max_desc_dist=2.0)).match(local_map(frame, T_wc))
+    assert 0 in loose.local and len(loose) == len(idx)
+    assert 0 not in gated.local and np.array_equal(gmap.ids[gated.map], idx[gated.local])
+    sub = loose.subset(loose.local != 0)
+    assert np.array_equal(sub.map, gated.map) and sub.n_assigned == loose.n_assigned
+
+
 def test_label_and_centroid_terms_decide_between_equal_descriptors():
     gmap, rng = _world(4)
     gmap.descriptors[:] = gmap.descriptors[0]  # descriptors alone cannot decide

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 
 import numpy as np
@@ -12,6 +13,7 @@ from uavloc.imu.euroc import GroundTruth, write_euroc_groundtruth, write_euroc_i
 from uavloc.navigation.config import NavigationConfig, load_navigation_config
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors
 from uavloc.navigation.frames_io import load_frames, save_frames
+from uavloc.navigation.maps import FrameSegments
 from uavloc.navigation.pipeline import Navigator, run_navigation
 from uavloc.navigation.synthetic_scene import make_synthetic_flight
 
@@ -51,6 +53,43 @@ def test_thesis_mode_raw_centroids_is_biased(flight):
         res = run_navigation(nav, flight.imu, flight.t_imu, flight.frames[:90])
         out[mode] = trajectory_errors(flight.t_imu[:600], res.p[:600], res.q[:600], tr)["position_rmse_m"]
     assert out["none"] > 2 * out["nn"]
+
+
+def _navigator_at(flight, frame, **cfg):
+    """A navigator holding the true state at ``frame.t`` (one IMU sample there), ready for add_frame."""
+    nav = Navigator(flight.global_map, flight.camera, flight.T_bc, NavigationConfig(**cfg))
+    gt = flight.truth.resample(np.array([frame.t]))
+    nav.initialize(frame.t, gt.p[0], gt.v[0], gt.q[0])
+    nav.add_imu(frame.t, np.zeros(3), np.array([0.0, 0.0, 9.81]))
+    return nav
+
+
+def test_a_bled_mask_is_dropped_by_its_overlap_and_its_spill_does_not_move_the_point(flight):
+    """A mask that spilt onto a neighbour (its depth points: the object's plus twice as many of the
+    neighbour's) still matches its map segment, but only a third of it overlaps that segment: the
+    overlap check drops it; with the check off, the point measured is the overlapping part's centroid,
+    not the whole mask's (which the spill drags over a metre)."""
+    frame = next(f for f in flight.frames[30:] if len(f) >= 4)
+    own, other = frame.segment(0), frame.segment(1)
+    bled = FrameSegments.from_list(
+        frame.t, [np.concatenate([own, other[: 2 * len(own)]])], frame.labels[:1], frame.centres_px[:1],
+        descriptors=frame.descriptors[:1], instance_ids=frame.instance_ids[:1],
+    )  # fmt: skip
+    spill = np.linalg.norm(bled.segment(0).mean(0) - own.mean(0))
+    assert spill > 1.0
+    p_true = flight.truth.resample(np.array([frame.t])).p[0]
+    gated = _navigator_at(flight, frame).add_frame(copy.deepcopy(bled))
+    assert gated["n_low_overlap"] == 1 and gated["n_matches"] == 0 and gated["kind"] == "none"
+    used = _navigator_at(flight, frame, min_overlap=0.0).add_frame(copy.deepcopy(bled))
+    assert used["n_low_overlap"] == 0 and used["n_matches"] == 1 and used["kind"] == "landmarks"
+    p_meas = np.array([used["p_meas_x"], used["p_meas_y"], used["p_meas_z"]])
+    assert np.linalg.norm(p_meas - p_true) < 0.15 * spill
+    clean = _navigator_at(flight, frame).add_frame(copy.deepcopy(frame))
+    assert clean["n_low_overlap"] == 0 and clean["n_matches"] == len(frame)
+    from uavloc.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="min_overlap"):
+        NavigationConfig(min_overlap=1.5)
 
 
 def test_config_file_and_overrides(tmp_path):
