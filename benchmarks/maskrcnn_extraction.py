@@ -1,11 +1,13 @@
 """Segment extraction time per 640x480 frame (mask + depth + K -> coloured world segments, voxel 0.05 m).
 
-    python benchmarks/maskrcnn_extraction.py [--instances 5 10 20] [--repeats 20]
+    python benchmarks/maskrcnn_extraction.py [--instances 5 10 20] [--repeats 20] [--strides 1 2 3]
 
 Runs `uavloc.segments.extraction.extract_segments` on the real TUM RGB-D frame (640x480, depth
 scale 5000) with K instance masks drawn at random (rectangles and ellipses of 1-10 % of the image,
 overlapping like Mask R-CNN's), one random camera pose; the thesis settings (score >= 0.5, >= 900
-points, 0.05 m voxels, People dropped). Prints median ms per frame and the segments kept.
+points, 0.05 m voxels, People dropped). Prints median ms per frame and the segments kept; for each
+``pixel_stride`` above 1, how many of the full-resolution voxels it keeps and how far the segment
+centroids move (the price of the speed-up).
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--instances", type=int, nargs="+", default=[5, 10, 20])
     p.add_argument("--repeats", type=int, default=20)
+    p.add_argument("--strides", type=int, nargs="+", default=[1, 2])
     a = p.parse_args()
     frames = ROOT.parent / "shared" / "data" / "rgbd_frames"
     rgb = read_rgb(frames / "TUM_color.png")
@@ -58,29 +61,41 @@ def main() -> None:
         masks = random_masks(n, h, w, rng)
         labels = rng.integers(0, len(CLASSES), n)
         scores = rng.uniform(0.3, 1.0, n)
-        times = []
-        for _ in range(a.repeats):
-            start = time.perf_counter()
-            segs = extract_segments(
-                masks, labels, scores, depth, K_TUM, T_wc, rgb, ExtractionConfig(), CLASSES
-            )
-            times.append(1000 * (time.perf_counter() - start))
-        pixels = int(masks.sum())
-        rows.append(
-            [
-                n,
-                pixels,
-                len(segs),
-                sum(len(s.points_world) for s in segs),
-                float(np.median(times)),
-                float(np.min(times)),
-            ]
-        )
+        full = None
+        for stride in a.strides:
+            cfg = ExtractionConfig(pixel_stride=stride)
+            times = []
+            for _ in range(a.repeats):
+                start = time.perf_counter()
+                segs = extract_segments(masks, labels, scores, depth, K_TUM, T_wc, rgb, cfg, CLASSES)
+                times.append(1000 * (time.perf_counter() - start))
+            if full is None:
+                full = segs
+            kept, shift = _agreement(full, segs, cfg.voxel_m)
+            rows.append([n, stride, int(masks.sum()), len(segs), sum(len(s.points_world) for s in segs),
+                         kept, shift, float(np.median(times)), float(np.min(times))])  # fmt: skip
     print_table(
         f"Segment extraction per {w}x{h} frame (real TUM depth, voxel 0.05 m, >= 900 points); {machine()}",
-        ["instances", "mask pixels", "segments kept", "voxel points", "ms median", "ms min"],
+        ["instances", "pixel stride", "mask pixels", "segments kept", "voxel points",
+         "full-res voxels kept", "centroid shift mm (max)", "ms median", "ms min"],
         rows,
-    )
+    )  # fmt: skip
+
+
+def _agreement(full: list, segs: list, voxel_m: float) -> tuple[float, float]:
+    """Fraction of the full-resolution voxel cells still occupied, and the largest centroid move (mm)."""
+    by_instance = {s.instance: s for s in segs}
+    hit = total = 0
+    shift = 0.0
+    for s in full:
+        cells = {tuple(c) for c in np.floor(s.points_world / voxel_m).astype(np.int64)}
+        other = by_instance.get(s.instance)
+        total += len(cells)
+        if other is None:
+            continue
+        hit += len(cells & {tuple(c) for c in np.floor(other.points_world / voxel_m).astype(np.int64)})
+        shift = max(shift, 1000 * float(np.linalg.norm(other.centroid_world - s.centroid_world)))
+    return hit / max(total, 1), shift
 
 
 if __name__ == "__main__":

@@ -3,18 +3,26 @@
 200 Hz IMU -> EKF trajectory (issue 9, "Synthetic indoor flights").
 
     python benchmarks/navigation_indoor.py [--model segmap.onnx] [--maskrcnn maskrcnn.onnx] [--seconds 20]
+        [--calibrated-imu] [--cache segments.pkl]
 
 Masks: the ground-truth instance masks of the generator (``annotations.json``) unless ``--maskrcnn``
 gives an exported Mask R-CNN-lite; segments then come from ``uavloc.segments.extraction`` (thesis
 settings: People dropped, 900 raw points, 5 cm voxels). The IMU is synthesised from the testing
 flight's poses (camera = body with the forward mount, ADIS16448 noise). Descriptors: eigenvalue
 features and, with --model, the SegMap CNN. Centroid modes as in navigation_synthetic.py.
+
+The filter's bias prior is the config's (an uncalibrated IMU: 1 deg/s, 0.2 m/s^2), or with
+``--calibrated-imu`` that of biases estimated at rest before take-off (0.05 deg/s, 0.02 m/s^2; the
+synthetic IMU starts unbiased). ``--cache`` keeps the front end's segments of both flights in a
+pickle (segmenter runs take minutes), reused while the room, flights and segmenter are unchanged.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -27,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._common import machine, print_table  # noqa: E402
 from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
 from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
-from uavloc.navigation.config import NavigationConfig  # noqa: E402
+from uavloc.navigation.config import InitConfig, NavigationConfig  # noqa: E402
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
 from uavloc.navigation.maps import build_global_map  # noqa: E402
@@ -108,6 +116,21 @@ def segment_flight(seq: Path, maskrcnn: str | None):
     return frames, camera, (busy - scoring[0]) / max(len(items), 1)
 
 
+def _load_cache(path: str | None, key: dict):
+    if not path or not Path(path).is_file():
+        return None
+    with open(path, "rb") as handle:
+        stored_key, payload = pickle.load(handle)
+    return payload if stored_key == key else None
+
+
+def _save_cache(path: str, key: dict, payload) -> None:
+    tmp = Path(f"{path}.tmp")
+    with open(tmp, "wb") as handle:
+        pickle.dump((key, payload), handle, protocol=pickle.HIGHEST_PROTOCOL)
+    tmp.replace(path)
+
+
 def describe(frames, kind):
     codes = np.random.default_rng(0).standard_normal((4096, 16))
     for f in frames:
@@ -139,6 +162,9 @@ def main() -> None:
         "--write-euroc",
         help="also write the testing flight's IMU and ground truth as EuRoC CSVs here (for uavloc navigate)",
     )
+    ap.add_argument("--calibrated-imu", action="store_true", help="bias prior of an IMU calibrated at rest")
+    ap.add_argument("--no-overlap-check", action="store_true", help="min_overlap 0 (the check off)")
+    ap.add_argument("--cache", help="pickle of the front end's segments (written once, then reused)")
     args = ap.parse_args()
     from datasets.synth.indoor import IndoorConfig, write_indoor_dataset
 
@@ -150,8 +176,17 @@ def main() -> None:
     start = time.perf_counter()
     write_indoor_dataset(root, cfg)  # resumable: an existing flight is kept
     print(f"indoor room rendered/loaded in {time.perf_counter() - start:.1f} s")
-    mapping, camera, _ = segment_flight(root / "room000_mapping", args.maskrcnn)
-    testing, _, front_s = segment_flight(root / "room000_testing", args.maskrcnn)
+    key = {"maskrcnn": str(args.maskrcnn), "seconds": args.seconds, "mapping": args.mapping_seconds,
+           "room": args.room_seed}  # fmt: skip
+    cached = _load_cache(args.cache, key)
+    if cached is None:
+        mapping, camera, _ = segment_flight(root / "room000_mapping", args.maskrcnn)
+        testing, _, front_s = segment_flight(root / "room000_testing", args.maskrcnn)
+        if args.cache:
+            _save_cache(args.cache, key, (mapping, testing, camera, front_s))
+    else:
+        mapping, testing, camera, front_s = cached
+        print(f"front end segments from {args.cache} (timed when written)")
     print(
         f"front end ({'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks + extraction): {1000 * front_s:.1f} ms/frame"
     )
@@ -186,14 +221,17 @@ def main() -> None:
         desc_s = (time.perf_counter() - d0) / (len(mapping) + len(testing))
         gmap = build_global_map(mapping)
         n_obs = sum(len(f) for f in testing)
+        init = InitConfig(sigma_bg_deg_s=0.05, sigma_ba_m_s2=0.02) if args.calibrated_imu else InitConfig()
         for mode in ("nn", "nn, no PnP", "none"):
             if mode == "nn":
-                cfg_nav = NavigationConfig()
+                cfg_nav = NavigationConfig(init=init)
             elif mode == "nn, no PnP":  # centroid (landmark) updates only, also with >= 4 matches
-                cfg_nav = NavigationConfig(use_pnp=False)
+                cfg_nav = NavigationConfig(init=init, use_pnp=False)
             else:
-                cfg_nav = NavigationConfig(centroid_refinement="none", pnp_image_point="mask_centre", pose_sigma_floor_m=0.25,
-                                           pose_sigma_floor_deg=3.0, landmark_sigma_m=0.3)  # fmt: skip
+                cfg_nav = NavigationConfig(init=init, centroid_refinement="none", pnp_image_point="mask_centre",
+                                           pose_sigma_floor_m=0.25, pose_sigma_floor_deg=3.0, landmark_sigma_m=0.3)  # fmt: skip
+            if args.no_overlap_check:
+                cfg_nav = dataclasses.replace(cfg_nav, min_overlap=0.0)
             nav = Navigator(gmap, camera, T_BC_FORWARD, cfg_nav)
             nav.initialize(0.0, truth.p[0], truth.v[0], truth.q[0])
             res = run_navigation(nav, imu, t_imu, testing)
@@ -216,7 +254,8 @@ def main() -> None:
     p_dr, q_dr = dead_reckoning(imu, t_imu, truth.p[0], truth.v[0], truth.q[0])
     dr = trajectory_errors(t_imu, p_dr, q_dr, truth)
     print_table(
-        f"Rendered indoor room, {args.seconds:.0f} s testing flight at 30 Hz, {'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks "
+        f"Rendered indoor room, {args.seconds:.0f} s testing flight at 30 Hz, {'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks, "
+        f"{'calibrated' if args.calibrated_imu else 'uncalibrated'} IMU bias prior{', overlap check off' if args.no_overlap_check else ''} "
         f"(IMU only: RMSE {dr['position_rmse_m']:.2f} m, final {dr['final_position_error_m']:.2f} m)",
         ["descriptor", "centroids", "map segs", "match prec", "match recall", "PnP success", "accepted", "pos RMSE m",
          "x", "y", "z", "att RMSE deg", "max err m", "loop frames/s", "descriptor frames/s",

@@ -13,6 +13,9 @@ from uavloc.errors import InputError
 __all__ = ["add_parser"]
 
 
+STRIDE_HELP = "segment extraction samples every n-th pixel (1 = all; 2 is ~4x faster, see docs/navigation.md)"
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     b = sub.add_parser("build-map", help="global segment map from mapping frames with reference poses")
     bsrc = b.add_mutually_exclusive_group(required=True)
@@ -25,6 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     b.add_argument(
         "--merge-radius", type=float, default=0.5, help="m; merges observations without instance ids"
     )
+    b.add_argument("--pixel-stride", type=int, default=1, help=STRIDE_HELP)
     b.add_argument("--out", required=True, help="output map .npz")
     b.set_defaults(func=run_build_map)
 
@@ -40,6 +44,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--segments", help="frame-segments .npz (segments already extracted)")
     n.add_argument("--segmenter", help="maskrcnn .onnx (with --frames)")
     n.add_argument("--descriptor", help="segmap .onnx (else the descriptors in --segments are used)")
+    n.add_argument("--pixel-stride", type=int, default=1, help=STRIDE_HELP)
     n.add_argument("--groundtruth", help="EuRoC ground-truth CSV: initial state and error statistics")
     n.add_argument(
         "--init", help="initial body state 'x,y,z,qw,qx,qy,qz' (world, m) when there is no ground truth"
@@ -71,7 +76,7 @@ def run_build_map(args: argparse.Namespace) -> int:
     if args.segments:
         frames, camera, _ = load_frames(args.segments)
     else:
-        frames, camera, _ = _frames_from_rgbd(args.frames, args.segmenter)
+        frames, camera, _ = _frames_from_rgbd(args.frames, args.segmenter, args.pixel_stride)
     describe = _describer(args.descriptor)
     for f in frames:
         if describe is not None:  # a frame without segments gets a [0, D] array
@@ -119,7 +124,7 @@ def _T_bc(text: str) -> np.ndarray:
     return T
 
 
-def _frames_from_rgbd(folder: str, segmenter: str | None):
+def _frames_from_rgbd(folder: str, segmenter: str | None, pixel_stride: int = 1):
     from .frontend import SegmentFrontEnd, frames_from_sequence, read_rgbd_sequence
 
     if not segmenter:
@@ -127,7 +132,8 @@ def _frames_from_rgbd(folder: str, segmenter: str | None):
             "--frames needs --segmenter maskrcnn.onnx (or pass --segments with extracted segments)"
         )
     _, camera, _ = read_rgbd_sequence(folder)
-    frames, camera = frames_from_sequence(folder, SegmentFrontEnd.from_onnx(segmenter, camera))
+    front = SegmentFrontEnd.from_onnx(segmenter, camera, {"pixel_stride": pixel_stride})
+    frames, camera = frames_from_sequence(folder, front)
     return frames, camera, 0
 
 
@@ -156,7 +162,7 @@ def run_navigate(args: argparse.Namespace) -> int:
     if args.segments:
         frames, camera, t0_frames = load_frames(args.segments)
     else:
-        frames, camera, t0_frames = _frames_from_rgbd(args.frames, args.segmenter)
+        frames, camera, t0_frames = _frames_from_rgbd(args.frames, args.segmenter, args.pixel_stride)
         for f in frames:  # the sequence's poses are for mapping runs; navigation must not see them
             f.T_wc = None
     imu = read_euroc_imu(args.imu)

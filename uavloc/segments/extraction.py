@@ -65,6 +65,10 @@ class ExtractionConfig:
     min_depth_m: float = 0.1
     max_depth_m: float = 10.0
     colour_mode: str = "rgb"  # "rgb": the image colour; "label": the class palette (thesis Fig. 3.9)
+    # Back-project every n-th pixel in u and v (1 = all, the thesis). With 5 cm voxels a 640x480
+    # pixel covers under 1 cm at 4 m, so 2 keeps nearly every voxel at a quarter of the points
+    # (benchmarks/maskrcnn_extraction.py); min_points and n_raw_points count stride^2 per sample.
+    pixel_stride: int = 1
 
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> ExtractionConfig:
@@ -187,8 +191,13 @@ def extract_segments(
     if len(kept) == 0:
         return []
     masks = masks[kept]
-    # one nonzero over the stacked masks: every mask pixel, its instance and (u, v)
-    seg, v, u = np.nonzero(masks)
+    step = int(config.pixel_stride)
+    if step < 1:
+        raise InputError(f"pixel_stride={config.pixel_stride}: must be an integer >= 1 (1 = every pixel)")
+    # one nonzero over the stacked masks: every (sampled) mask pixel, its instance and (u, v)
+    seg, v, u = np.nonzero(masks[:, ::step, ::step] if step > 1 else masks)
+    if step > 1:
+        v, u = v * step, u * step
     area = np.bincount(seg, minlength=len(kept)).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         centres = (
@@ -204,7 +213,7 @@ def extract_segments(
     z_ok = np.isfinite(depth) & (depth >= config.min_depth_m) & (depth <= config.max_depth_m)
     ok = z_ok[v, u]
     seg, v, u = seg[ok], v[ok], u[ok]
-    counts = np.bincount(seg, minlength=len(kept))
+    counts = np.bincount(seg, minlength=len(kept)) * step * step
     big = counts >= config.min_points
     if not big.any():
         return []
@@ -222,6 +231,7 @@ def extract_segments(
     raw_counts = np.bincount(seg, minlength=n_seg).astype(np.float64)
     centroids = np.stack([np.bincount(seg, weights=points_w[:, a], minlength=n_seg) for a in range(3)], 1)
     centroids /= np.maximum(raw_counts, 1.0)[:, None]
+    raw_counts *= step * step
     if config.voxel_m:
         keys = _voxel_keys(seg, points_w, float(config.voxel_m))
         uniq, inverse, vcount = np.unique(keys, return_inverse=True, return_counts=True)

@@ -49,6 +49,13 @@ def test_rgbd_sequence_to_camera_frame_segments(tmp_path, shared_data):
     ref = np.stack([(u[ok] - 319.5) / 525 * z[ok], (v[ok] - 239.5) / 525 * z[ok], z[ok]], 1)
     np.testing.assert_allclose(frame.centroids()[0], ref.mean(0), atol=1e-5)  # camera frame, not world
     np.testing.assert_allclose(frame.centres_px[0], [224.5, 149.5], atol=1e-9)
+    strided, _ = frames_from_sequence(
+        seq, None, _masks, extraction={"min_points": 50, "voxel_m": 0.0, "pixel_stride": 2}
+    )
+    even = ok & (v % 2 == 0) & (u % 2 == 0)  # rows 100, 102, ... and columns 150, 152, ...
+    ref2 = np.stack([(u[even] - 319.5) / 525 * z[even], (v[even] - 239.5) / 525 * z[even], z[even]], 1)
+    np.testing.assert_allclose(strided[0].centroids()[0], ref2.mean(0), atol=1e-5)
+    assert len(strided[0].segment(0)) == even.sum()
     front = SegmentFrontEnd(_masks, cam, {"min_points": 50})
     assert (
         len(front(np.zeros((480, 640, 3), np.uint8), np.zeros((480, 640), np.float32), 0.0)) == 0

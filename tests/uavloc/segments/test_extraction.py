@@ -97,6 +97,32 @@ def test_real_frame_matches_independent_reference(shared_data, frame):
         assert len(np.unique(cells, axis=0)) == len(cells)
 
 
+def test_pixel_stride_back_projects_the_sampled_grid(shared_data):
+    """``pixel_stride=2`` equals the reference on the mask restricted to even rows and columns, and
+    counts each sample for 4 raw points (the 900-point rule keeps its meaning)."""
+    root = shared_data / "rgbd_frames"
+    depth, K = read_depth_png(root / "TUM_depth.png"), TUM_K
+    rgb = cv2.cvtColor(cv2.imread(str(root / "TUM_color.png")), cv2.COLOR_BGR2RGB)
+    h, w = depth.shape
+    masks = _masks(h, w)
+    grid = np.zeros((h, w), bool)
+    grid[::2, ::2] = True
+    T_wc = _pose(2)
+    cfg = ExtractionConfig(pixel_stride=2)
+    segs = extract_segments(masks, [0, 2, 3, 6], None, depth, K, T_wc, rgb, cfg, CLASSES)
+    assert len(segs) >= 3
+    for s in segs:
+        raw, pts, cols = _reference(masks[s.instance] & grid, depth, K, T_wc, rgb, 0.05, 10.0)
+        assert s.n_raw_points == 4 * len(raw)
+        np.testing.assert_allclose(s.centroid_world, raw.mean(0), atol=1e-9)
+        got_p, got_c = _sorted(s.points_world, s.colours)
+        want_p, want_c = _sorted(pts, np.clip(np.rint(cols), 0, 255))
+        np.testing.assert_allclose(got_p, want_p, atol=1e-9)
+        np.testing.assert_array_equal(got_c, want_c.astype(np.uint8))
+    with pytest.raises(InputError, match="pixel_stride"):
+        extract_segments(masks, [0, 2, 3, 6], None, depth, K, T_wc, rgb, ExtractionConfig(pixel_stride=0))
+
+
 def test_filters_score_people_and_small(shared_data):
     depth = read_depth_png(shared_data / "rgbd_frames" / "TUM_depth.png")
     h, w = depth.shape
