@@ -164,6 +164,7 @@ def main() -> None:
     )
     ap.add_argument("--calibrated-imu", action="store_true", help="bias prior of an IMU calibrated at rest")
     ap.add_argument("--no-overlap-check", action="store_true", help="min_overlap 0 (the check off)")
+    ap.add_argument("--refine-iterations", type=int, help="centroid fit iterations (default: the config's)")
     ap.add_argument("--cache", help="pickle of the front end's segments (written once, then reused)")
     args = ap.parse_args()
     from datasets.synth.indoor import IndoorConfig, write_indoor_dataset
@@ -232,6 +233,8 @@ def main() -> None:
                                            pose_sigma_floor_m=0.25, pose_sigma_floor_deg=3.0, landmark_sigma_m=0.3)  # fmt: skip
             if args.no_overlap_check:
                 cfg_nav = dataclasses.replace(cfg_nav, min_overlap=0.0)
+            if args.refine_iterations:
+                cfg_nav = dataclasses.replace(cfg_nav, refine_iterations=args.refine_iterations)
             nav = Navigator(gmap, camera, T_BC_FORWARD, cfg_nav)
             nav.initialize(0.0, truth.p[0], truth.v[0], truth.q[0])
             res = run_navigation(nav, imu, t_imu, testing)
@@ -255,7 +258,8 @@ def main() -> None:
     dr = trajectory_errors(t_imu, p_dr, q_dr, truth)
     print_table(
         f"Rendered indoor room, {args.seconds:.0f} s testing flight at 30 Hz, {'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks, "
-        f"{'calibrated' if args.calibrated_imu else 'uncalibrated'} IMU bias prior{', overlap check off' if args.no_overlap_check else ''} "
+        f"{'calibrated' if args.calibrated_imu else 'uncalibrated'} IMU bias prior{', overlap check off' if args.no_overlap_check else ''}"
+        f"{f', {args.refine_iterations} fit iterations' if args.refine_iterations else ''} "
         f"(IMU only: RMSE {dr['position_rmse_m']:.2f} m, final {dr['final_position_error_m']:.2f} m)",
         ["descriptor", "centroids", "map segs", "match prec", "match recall", "PnP success", "accepted", "pos RMSE m",
          "x", "y", "z", "att RMSE deg", "max err m", "loop frames/s", "descriptor frames/s",

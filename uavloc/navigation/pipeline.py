@@ -22,7 +22,7 @@ from .config import NavigationConfig
 from .eskf import ErrorStateEKF
 from .fusion import DelayedFusion, LandmarkMeasurement, PoseMeasurement
 from .maps import FrameSegments, LocalMap, SegmentMap, local_map
-from .matching import MatchConfig, SegmentMatcher
+from .matching import MatchConfig, Matches, SegmentMatcher
 from .pnp import body_pose_covariance, solve_segment_pnp
 
 __all__ = ["Navigator", "NavigationResult", "run_navigation"]
@@ -90,7 +90,7 @@ class Navigator:
         if gate_m != self.matcher.config.max_centroid_m:
             self.matcher.config = MatchConfig(**{**cfg.match.__dict__, "max_centroid_m": gate_m})
         m = self.matcher.match(local)
-        points_w, seen_c, overlap = self._map_points(local, m)
+        points_w, seen_c, overlap = self.measured_points(local, m)
         shaped = overlap >= cfg.min_overlap
         m, points_w, seen_c = m.subset(shaped), points_w[shaped], seen_c[shaped]
         row.update(n_candidates=m.n_candidates, n_matches=len(m), n_low_overlap=int((~shaped).sum()))
@@ -141,7 +141,7 @@ class Navigator:
         row["_measurement"] = measurement
         return row
 
-    def _map_points(self, local: LocalMap, m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def measured_points(self, local: LocalMap, m: Matches) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per match: the world point, the same point in the camera frame, and the shape overlap.
 
         "none" (the thesis): the map centroid and the local segment's centroid. "nn": a
