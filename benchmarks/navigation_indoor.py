@@ -3,7 +3,7 @@
 200 Hz IMU -> EKF trajectory (issue 9, "Synthetic indoor flights").
 
     python benchmarks/navigation_indoor.py [--model segmap.onnx] [--maskrcnn maskrcnn.onnx] [--seconds 20]
-        [--calibrated-imu] [--cache segments.pkl]
+        [--calibrated-imu] [--no-guards] [--refine-iterations N] [--cache segments.pkl]
 
 Masks: the ground-truth instance masks of the generator (``annotations.json``) unless ``--maskrcnn``
 gives an exported Mask R-CNN-lite; segments then come from ``uavloc.segments.extraction`` (thesis
@@ -163,7 +163,11 @@ def main() -> None:
         help="also write the testing flight's IMU and ground truth as EuRoC CSVs here (for uavloc navigate)",
     )
     ap.add_argument("--calibrated-imu", action="store_true", help="bias prior of an IMU calibrated at rest")
-    ap.add_argument("--no-overlap-check", action="store_true", help="min_overlap 0 (the check off)")
+    ap.add_argument(
+        "--no-guards",
+        action="store_true",
+        help="min_overlap 0 and lone_match_max_sigma_m inf (both checks off)",
+    )
     ap.add_argument("--refine-iterations", type=int, help="centroid fit iterations (default: the config's)")
     ap.add_argument("--cache", help="pickle of the front end's segments (written once, then reused)")
     args = ap.parse_args()
@@ -231,8 +235,8 @@ def main() -> None:
             else:
                 cfg_nav = NavigationConfig(init=init, centroid_refinement="none", pnp_image_point="mask_centre",
                                            pose_sigma_floor_m=0.25, pose_sigma_floor_deg=3.0, landmark_sigma_m=0.3)  # fmt: skip
-            if args.no_overlap_check:
-                cfg_nav = dataclasses.replace(cfg_nav, min_overlap=0.0)
+            if args.no_guards:  # the loop before the shape-overlap check and the lone-match rule
+                cfg_nav = dataclasses.replace(cfg_nav, min_overlap=0.0, lone_match_max_sigma_m=float("inf"))
             if args.refine_iterations:
                 cfg_nav = dataclasses.replace(cfg_nav, refine_iterations=args.refine_iterations)
             nav = Navigator(gmap, camera, T_BC_FORWARD, cfg_nav)
@@ -258,7 +262,7 @@ def main() -> None:
     dr = trajectory_errors(t_imu, p_dr, q_dr, truth)
     print_table(
         f"Rendered indoor room, {args.seconds:.0f} s testing flight at 30 Hz, {'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks, "
-        f"{'calibrated' if args.calibrated_imu else 'uncalibrated'} IMU bias prior{', overlap check off' if args.no_overlap_check else ''}"
+        f"{'calibrated' if args.calibrated_imu else 'uncalibrated'} IMU bias prior{', guards off' if args.no_guards else ''}"
         f"{f', {args.refine_iterations} fit iterations' if args.refine_iterations else ''} "
         f"(IMU only: RMSE {dr['position_rmse_m']:.2f} m, final {dr['final_position_error_m']:.2f} m)",
         ["descriptor", "centroids", "map segs", "match prec", "match recall", "PnP success", "accepted", "pos RMSE m",

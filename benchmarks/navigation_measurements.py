@@ -41,7 +41,9 @@ def main() -> None:
     ap.add_argument("--maskrcnn", help="maskrcnn .onnx (default: ground-truth masks)")
     ap.add_argument("--cache", help="pickle of the front end's segments (as navigation_indoor.py)")
     ap.add_argument("--offsets", type=float, nargs="+", default=[0.05, 0.1, 0.3])
-    ap.add_argument("--iterations", type=int, default=NavigationConfig().refine_iterations, help="refine_iterations")
+    ap.add_argument(
+        "--iterations", type=int, default=NavigationConfig().refine_iterations, help="refine_iterations"
+    )
     args = ap.parse_args()
     from datasets.synth.indoor import IndoorConfig, write_indoor_dataset
 

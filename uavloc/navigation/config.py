@@ -60,6 +60,10 @@ class NavigationConfig:
     # segment. A bled or wrong mask has a low overlap and a centroid metres off, yet passes the
     # Mahalanobis gate once the predicted covariance has grown (benchmarks/navigation_indoor.py); 0 = off.
     min_overlap: float = 0.4
+    # A frame with a single match has nothing to cross-check it (no geometric consistency, no PnP);
+    # once the predicted position sigma exceeds this, the widened gates would accept a wrong one, so
+    # it is skipped (benchmarks/navigation_indoor.py: the stride-8 segmenter's eigen row, 2.95 -> 0.80 m).
+    lone_match_max_sigma_m: float = 2.0
     # 2D point of PnP: "projected_centroid" (the observed centroid, consistent with the refined 3D
     # point) or "mask_centre" (the thesis: mask centre against the map centroid)
     pnp_image_point: str = "projected_centroid"

@@ -97,7 +97,7 @@ class Navigator:
         known = frame.instance_ids[m.local] >= 0
         if known.any():
             row["n_correct"] = int(np.sum(frame.instance_ids[m.local] == self.map.ids[m.map]))
-        if len(m) == 0:
+        if len(m) == 0 or (len(m) == 1 and sigma_pos > cfg.lone_match_max_sigma_m):
             return row
         measurement = None
         if cfg.use_pnp and len(m) >= cfg.pnp.min_matches:

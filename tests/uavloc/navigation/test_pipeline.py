@@ -92,6 +92,22 @@ def test_a_bled_mask_is_dropped_by_its_overlap_and_its_spill_does_not_move_the_p
         NavigationConfig(min_overlap=1.5)
 
 
+def test_a_lone_match_waits_while_the_prediction_is_uncertain(flight):
+    """One matched segment and nothing to cross-check it: used while sigma_p is small, skipped once
+    the predicted position is uncertain to more than ``lone_match_max_sigma_m``."""
+    from uavloc.navigation.config import InitConfig
+
+    frame = next(f for f in flight.frames[30:] if len(f) >= 4)
+    one = FrameSegments.from_list(frame.t, [frame.segment(0)], frame.labels[:1], frame.centres_px[:1],
+                                  descriptors=frame.descriptors[:1], instance_ids=frame.instance_ids[:1])  # fmt: skip
+    sure = _navigator_at(flight, frame).add_frame(copy.deepcopy(one))
+    unsure = _navigator_at(flight, frame, init=InitConfig(sigma_p_m=2.0)).add_frame(copy.deepcopy(one))
+    allowed = _navigator_at(flight, frame, init=InitConfig(sigma_p_m=2.0), lone_match_max_sigma_m=np.inf)
+    assert sure["n_matches"] == 1 and sure["kind"] == "landmarks" and sure["accepted"]
+    assert unsure["n_matches"] == 1 and unsure["kind"] == "none" and not unsure["accepted"]
+    assert allowed.add_frame(copy.deepcopy(one))["kind"] == "landmarks"
+
+
 def test_config_file_and_overrides(tmp_path):
     path = tmp_path / "nav.json"
     path.write_text(json.dumps({"match": {"k": 3}, "noise": {"inflation": 2.0}}))
