@@ -4,6 +4,7 @@
     python benchmarks/maskrcnn_compare.py --stage train --backbones mobilenet_v3_large_fpn resnet50_fpn
     python benchmarks/maskrcnn_compare.py --stage report     # score + latency of finished runs
     python benchmarks/maskrcnn_compare.py --stage train --backbones mobileone_s0_fpn_p2   # a named variant (+ P2 level)
+    python benchmarks/maskrcnn_compare.py --stage latency --backbones mobileone_s0_fpn_p2_wide resnet50_fpn
 
 Stages: ``data`` writes the synthetic indoor rooms (`datasets.synth.indoor`) at ``--width x
 --height``; ``train`` runs ``python -m train experiment=maskrcnn_synth`` once per backbone with the
@@ -195,6 +196,23 @@ def _latency(task, a, backbone: str) -> tuple[float, float]:
     return float(np.median(times)), path.stat().st_size / 1e6
 
 
+def stage_latency(a) -> None:
+    """ONNX latency at 640x480 only, from each run's latest checkpoint (a run still training counts)."""
+    from train.checkpoint import load_task
+
+    rows = []
+    for backbone in a.backbones:
+        ckpt = Path(a.logs) / "train" / f"bench_{backbone}" / "checkpoints" / "last.ckpt"
+        if not ckpt.is_file():
+            print(f"{backbone}: no checkpoint yet ({ckpt})")
+            continue
+        task, _ = load_task(str(ckpt), expected_family="maskrcnn")
+        ms, mb = _latency(task, a, backbone)
+        rows.append([backbone, ms, mb])
+    print_table(f"Mask R-CNN ONNX latency at 640x480, {a.threads} thread(s), latest checkpoints; {machine()}",
+                ["backbone", "ms @640", "MB"], rows)  # fmt: skip
+
+
 def stage_report(a) -> None:
     from train.checkpoint import load_task
 
@@ -253,7 +271,7 @@ def stage_report(a) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--stage", choices=["data", "train", "report", "all"], default="all")
+    p.add_argument("--stage", choices=["data", "train", "report", "latency", "all"], default="all")
     p.add_argument(
         "--backbones", nargs="+", help=f"backbones or named variants ({', '.join(VARIANTS)})",
         default=["mobilenet_v3_large_fpn", "mobileone_s0_fpn", REFERENCE],
@@ -287,6 +305,8 @@ def main() -> None:
         stage_train(a)
     if a.stage in ("report", "all"):
         stage_report(a)
+    if a.stage == "latency":
+        stage_latency(a)
 
 
 if __name__ == "__main__":
