@@ -7,6 +7,9 @@ Backbones (``backbone=``):
 - ``mobileone_s0_fpn``: the project's timm MobileOne-S0 encoder (as in ``models/mobileone_unet``),
   strides 4/8/16/32 (``fpn_min_stride=4``, the default: the P2 level small segments need; 8 drops it) into an FPN
   plus a max-pool level; reparameterised before export;
+- ``mobileone_s1_fpn`` ... ``mobileone_s4_fpn``: the same FPN on timm's wider MobileOne encoders
+  (benchmarks/maskrcnn_compare.py puts most of the gap to ResNet-50 in the encoder; not yet
+  benchmarked);
 - ``resnet50_fpn``: torchvision's ResNet-50 FPN (the thesis's model; the benchmark's reference).
 
 Lite settings (input size, RPN proposals, box representation size, mask head width, detections
@@ -43,7 +46,8 @@ from models.registry import register_model
 from uavloc.model_metadata import TensorSpec
 
 FAMILY = "maskrcnn"
-BACKBONES = ("mobilenet_v3_large_fpn", "mobileone_s0_fpn", "resnet50_fpn")
+MOBILEONE_BACKBONES = tuple(f"mobileone_s{i}_fpn" for i in range(5))
+BACKBONES = ("mobilenet_v3_large_fpn", *MOBILEONE_BACKBONES, "resnet50_fpn")
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
@@ -171,11 +175,15 @@ class MaskRCNNLite(nn.Module):
                 int(fpn_channels), int(trainable_backbone_layers), backbone_weights_path
             )
             featmaps = ["0", "1"]
-        elif backbone == "mobileone_s0_fpn":
+        elif backbone in MOBILEONE_BACKBONES:
             if int(fpn_min_stride) not in (4, 8):
-                raise ValueError(f"fpn_min_stride={fpn_min_stride}: MobileOne-S0 FPN starts at stride 4 or 8")
+                raise ValueError(
+                    f"fpn_min_stride={fpn_min_stride}: the MobileOne FPN starts at stride 4 or 8"
+                )
             indices = (1, 2, 3, 4) if int(fpn_min_stride) == 4 else (2, 3, 4)  # timm stages at strides 4..32
-            body = TimmFPNBackbone("mobileone_s0", indices, int(fpn_channels), backbone_weights_path)
+            body = TimmFPNBackbone(
+                backbone[: -len("_fpn")], indices, int(fpn_channels), backbone_weights_path
+            )
             featmaps = [str(i) for i in range(len(indices))]
         else:
             # Trained BN (not torchvision's frozen BN, which assumes pretrained statistics).
@@ -249,7 +257,7 @@ class MaskRCNNLite(nn.Module):
     # --- export protocol (models.export_api.ExportableModel) ---
     def export_module(self) -> nn.Module:
         detector = copy.deepcopy(self.detector).eval()
-        if self.backbone_name == "mobileone_s0_fpn":
+        if self.backbone_name in MOBILEONE_BACKBONES:
             from timm.utils import reparameterize_model
 
             detector.backbone.body = reparameterize_model(detector.backbone.body)

@@ -4,7 +4,7 @@ net:
   _target_: models.maskrcnn_lite.MaskRCNNLite
   # null takes the class names from the COCO file of the data.
   class_names: null
-  # mobileone_s0_fpn (chosen by benchmarks/maskrcnn_compare.py) | mobilenet_v3_large_fpn |
+  # mobileone_s0_fpn (chosen by benchmarks/maskrcnn_compare.py) | mobileone_s1_fpn..mobileone_s4_fpn (wider) | mobilenet_v3_large_fpn |
   # resnet50_fpn (the thesis's, the benchmark reference)
   backbone: mobileone_s0_fpn
   fpn_channels: 128

@@ -57,6 +57,13 @@ def test_mobileone_p2_level_adds_the_stride_4_map():
             maps = net.detector.backbone(image)
         strides[first] = [64 // f.shape[-2] for f in maps.values()]
     assert strides[8] == [8, 16, 32, 64] and strides[4] == [4, 8, 16, 32, 64]  # + the max-pool level
+    larger = MaskRCNNLite(backbone="mobileone_s1_fpn", **TINY).eval()  # timm's next size, same FPN
+    with torch.no_grad():
+        maps = larger.detector.backbone(image)
+    assert [64 // f.shape[-2] for f in maps.values()] == [4, 8, 16, 32, 64]
+    small = MaskRCNNLite(backbone="mobileone_s0_fpn", **TINY)
+    wide, narrow = larger.detector.backbone.body.feature_info, small.detector.backbone.body.feature_info
+    assert all(a > b for a, b in zip(wide.channels(), narrow.channels()))
     with pytest.raises(ValueError, match="fpn_min_stride"):
         MaskRCNNLite(backbone="mobileone_s0_fpn", fpn_min_stride=2, **TINY)
 
