@@ -131,6 +131,41 @@ def _save_cache(path: str, key: dict, payload) -> None:
     tmp.replace(path)
 
 
+def add_room_args(ap: argparse.ArgumentParser) -> None:
+    """The room, flights, segmenter and cache options shared by the indoor navigation benchmarks."""
+    ap.add_argument("--root", default="data/nav_indoor")
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--mapping-seconds", type=float, default=24.0)
+    ap.add_argument("--room-seed", type=int, default=0)
+    ap.add_argument("--maskrcnn", help="maskrcnn .onnx (default: ground-truth masks)")
+    ap.add_argument("--cache", help="pickle of the front end's segments (written once, then reused)")
+
+
+def room_segments(args: argparse.Namespace):
+    """Render (or load) the room, then the front end's segments of both flights, from ``--cache``
+    when it holds this room and segmenter. Returns (mapping, testing, camera, front-end s/frame)."""
+    from datasets.synth.indoor import IndoorConfig, write_indoor_dataset
+
+    root = Path(args.root)
+    cfg = IndoorConfig(
+        rooms=1, seed=args.room_seed, mapping_seconds=args.mapping_seconds, testing_seconds=args.seconds
+    )
+    start = time.perf_counter()
+    write_indoor_dataset(root, cfg)  # resumable: an existing flight is kept
+    print(f"indoor room rendered/loaded in {time.perf_counter() - start:.1f} s")
+    key = {"maskrcnn": str(args.maskrcnn), "seconds": args.seconds, "mapping": args.mapping_seconds,
+           "room": args.room_seed}  # fmt: skip
+    cached = _load_cache(args.cache, key)
+    if cached is not None:
+        print(f"front end segments from {args.cache} (timed when written)")
+        return cached
+    mapping, camera, _ = segment_flight(root / "room000_mapping", args.maskrcnn)
+    testing, _, front_s = segment_flight(root / "room000_testing", args.maskrcnn)
+    if args.cache:
+        _save_cache(args.cache, key, (mapping, testing, camera, front_s))
+    return mapping, testing, camera, front_s
+
+
 def describe(frames, kind):
     codes = np.random.default_rng(0).standard_normal((4096, 16))
     for f in frames:
@@ -151,12 +186,8 @@ def describe(frames, kind):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--root", default="data/nav_indoor")
-    ap.add_argument("--seconds", type=float, default=20.0)
-    ap.add_argument("--mapping-seconds", type=float, default=24.0)
-    ap.add_argument("--room-seed", type=int, default=0)
+    add_room_args(ap)
     ap.add_argument("--model", help="segmap .onnx")
-    ap.add_argument("--maskrcnn", help="maskrcnn .onnx (default: ground-truth masks)")
     ap.add_argument("--plots", help="folder for Fig. 3.20-3.23 style plots of the first run")
     ap.add_argument(
         "--write-euroc",
@@ -169,29 +200,9 @@ def main() -> None:
         help="min_overlap 0 and lone_match_max_sigma_m inf (both checks off)",
     )
     ap.add_argument("--refine-iterations", type=int, help="centroid fit iterations (default: the config's)")
-    ap.add_argument("--cache", help="pickle of the front end's segments (written once, then reused)")
     args = ap.parse_args()
-    from datasets.synth.indoor import IndoorConfig, write_indoor_dataset
-
     print(f"machine: {machine()}")
-    root = Path(args.root)
-    cfg = IndoorConfig(
-        rooms=1, seed=args.room_seed, mapping_seconds=args.mapping_seconds, testing_seconds=args.seconds
-    )
-    start = time.perf_counter()
-    write_indoor_dataset(root, cfg)  # resumable: an existing flight is kept
-    print(f"indoor room rendered/loaded in {time.perf_counter() - start:.1f} s")
-    key = {"maskrcnn": str(args.maskrcnn), "seconds": args.seconds, "mapping": args.mapping_seconds,
-           "room": args.room_seed}  # fmt: skip
-    cached = _load_cache(args.cache, key)
-    if cached is None:
-        mapping, camera, _ = segment_flight(root / "room000_mapping", args.maskrcnn)
-        testing, _, front_s = segment_flight(root / "room000_testing", args.maskrcnn)
-        if args.cache:
-            _save_cache(args.cache, key, (mapping, testing, camera, front_s))
-    else:
-        mapping, testing, camera, front_s = cached
-        print(f"front end segments from {args.cache} (timed when written)")
+    mapping, testing, camera, front_s = room_segments(args)
     print(
         f"front end ({'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks + extraction): {1000 * front_s:.1f} ms/frame"
     )

@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._common import machine, print_table  # noqa: E402
-from benchmarks.navigation_indoor import _load_cache, _save_cache, describe, segment_flight  # noqa: E402
+from benchmarks.navigation_indoor import add_room_args, describe, room_segments  # noqa: E402
 from uavloc.navigation.config import NavigationConfig  # noqa: E402
 from uavloc.navigation.maps import build_global_map, local_map  # noqa: E402
 from uavloc.navigation.pipeline import Navigator  # noqa: E402
@@ -34,33 +34,14 @@ BINS = [(0.0, 0.2), (0.2, 0.4), (0.4, 0.6), (0.6, 0.8), (0.8, 1.01)]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--root", default="data/nav_indoor")
-    ap.add_argument("--seconds", type=float, default=20.0)
-    ap.add_argument("--mapping-seconds", type=float, default=24.0)
-    ap.add_argument("--room-seed", type=int, default=0)
-    ap.add_argument("--maskrcnn", help="maskrcnn .onnx (default: ground-truth masks)")
-    ap.add_argument("--cache", help="pickle of the front end's segments (as navigation_indoor.py)")
+    add_room_args(ap)
     ap.add_argument("--offsets", type=float, nargs="+", default=[0.05, 0.1, 0.3])
     ap.add_argument(
         "--iterations", type=int, default=NavigationConfig().refine_iterations, help="refine_iterations"
     )
     args = ap.parse_args()
-    from datasets.synth.indoor import IndoorConfig, write_indoor_dataset
-
     print(f"machine: {machine()}")
-    root = Path(args.root)
-    write_indoor_dataset(root, IndoorConfig(rooms=1, seed=args.room_seed, mapping_seconds=args.mapping_seconds,
-                                            testing_seconds=args.seconds))  # fmt: skip
-    key = {"maskrcnn": str(args.maskrcnn), "seconds": args.seconds, "mapping": args.mapping_seconds,
-           "room": args.room_seed}  # fmt: skip
-    cached = _load_cache(args.cache, key)
-    if cached is None:
-        mapping, camera, _ = segment_flight(root / "room000_mapping", args.maskrcnn)
-        testing, _, front_s = segment_flight(root / "room000_testing", args.maskrcnn)
-        if args.cache:
-            _save_cache(args.cache, key, (mapping, testing, camera, front_s))
-    else:
-        mapping, testing, camera, _ = cached
+    mapping, testing, camera, _ = room_segments(args)
     describe(mapping, "oracle")
     describe(testing, "oracle")
     gmap = build_global_map(mapping)

@@ -165,25 +165,21 @@ class Navigator:
         target = m.map[group]
         if cfg.centroid_refinement == "none":
             off = out - local.centroids_w[m.local]
-            on = self._on_target(pts + off[group], target)
+            on, _ = self._on_target(pts + off[group], target, cfg.refine_max_nn_m)
             return out, seen_c, _group_fraction(on, group, len(segs))
         off = np.zeros((len(segs), 3))
         fitted = np.zeros(len(segs), dtype=bool)
-        data, n_pts = self._tree.data, len(self._tree.data)
         for it in range(cfg.refine_iterations):
-            bound = cfg.refine_max_nn_m * (4.0 if it == 0 else 1.0)
             moved = pts + off[group]
-            d, nn = self._tree.query(moved, distance_upper_bound=bound)
-            ok = np.isfinite(d)
-            ok[ok] &= self._point_segment[nn[ok]] == target[ok]  # only the matched map segment counts
+            ok, nn = self._on_target(moved, target, cfg.refine_max_nn_m * (4.0 if it == 0 else 1.0))
             counts = np.bincount(group[ok], minlength=len(segs))
             good = counts >= cfg.refine_min_points
             if not good.any():
                 break
-            diff = data[np.minimum(nn[ok], n_pts - 1)] - moved[ok]
+            diff = self._tree.data[nn[ok]] - moved[ok]
             off[good] += _group_median(diff, group[ok], counts)[good]
             fitted |= good
-        on = self._on_target(pts + off[group], target)
+        on, _ = self._on_target(pts + off[group], target, cfg.refine_max_nn_m)
         overlap = _group_fraction(on, group, len(segs))
         n_on = np.bincount(group[on], minlength=len(segs))
         use = fitted & (n_on > 0)
@@ -193,12 +189,13 @@ class Navigator:
             out[use] = seen_c[use] @ local.T_wc[:3, :3].T + local.T_wc[:3, 3] + off[use]
         return out, seen_c, overlap
 
-    def _on_target(self, pts: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """Whether each point's nearest map point (within ``refine_max_nn_m``) is on its ``target`` segment."""
-        d, nn = self._tree.query(pts, distance_upper_bound=self.config.refine_max_nn_m)
+    def _on_target(self, pts: np.ndarray, target: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray]:
+        """Whether each point's nearest map point (within ``bound``) is on its ``target`` segment, and
+        that nearest point's index (meaningful where the flag is set)."""
+        d, nn = self._tree.query(pts, distance_upper_bound=bound)
         on = np.isfinite(d)
         on[on] &= self._point_segment[nn[on]] == target[on]
-        return on
+        return on, nn
 
 
 def _group_fraction(flags: np.ndarray, group: np.ndarray, n: int) -> np.ndarray:

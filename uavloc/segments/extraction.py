@@ -70,6 +70,10 @@ class ExtractionConfig:
     # (benchmarks/maskrcnn_extraction.py); min_points and n_raw_points count stride^2 per sample.
     pixel_stride: int = 1
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.pixel_stride, int | np.integer) or self.pixel_stride < 1:
+            raise InputError(f"pixel_stride={self.pixel_stride}: must be an integer >= 1 (1 = every pixel)")
+
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> ExtractionConfig:
         """Build from a plain dict (e.g. a YAML block); unknown keys are a one-line error."""
@@ -191,13 +195,10 @@ def extract_segments(
     if len(kept) == 0:
         return []
     masks = masks[kept]
-    step = int(config.pixel_stride)
-    if step < 1:
-        raise InputError(f"pixel_stride={config.pixel_stride}: must be an integer >= 1 (1 = every pixel)")
+    step = config.pixel_stride
     # one nonzero over the stacked masks: every (sampled) mask pixel, its instance and (u, v)
-    seg, v, u = np.nonzero(masks[:, ::step, ::step] if step > 1 else masks)
-    if step > 1:
-        v, u = v * step, u * step
+    seg, v, u = np.nonzero(masks[:, ::step, ::step])
+    v, u = v * step, u * step
     area = np.bincount(seg, minlength=len(kept)).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         centres = (
