@@ -45,6 +45,13 @@ FULL_HEADS = [
 VARIANTS = {
     "mobileone_s0_fpn_p2": ("mobileone_s0_fpn", ["model.net.fpn_min_stride=4"]),
     "mobileone_s0_fpn_p2_wide": ("mobileone_s0_fpn", ["model.net.fpn_min_stride=4", *FULL_HEADS]),
+    # wider encoders with depthwise-separable FPN output and RPN convs (the stride-4 level's cost)
+    "mobileone_s1_fpn_sep": ("mobileone_s1_fpn", ["model.net.separable_convs=true"]),
+    "mobileone_s2_fpn_sep": ("mobileone_s2_fpn", ["model.net.separable_convs=true"]),
+    # wider encoders with a narrower FPN (its dense 3x3 convs on the stride-4 level set the cost)
+    "mobileone_s2_fpn_64": ("mobileone_s2_fpn", ["model.net.fpn_channels=64"]),
+    "mobileone_s2_fpn_96": ("mobileone_s2_fpn", ["model.net.fpn_channels=96"]),
+    "mobileone_s3_fpn_64": ("mobileone_s3_fpn", ["model.net.fpn_channels=64"]),
 }
 
 
@@ -166,11 +173,9 @@ def _onnx_map(onnx_path: Path, a) -> dict[str, float]:
     return coco_map(coco.ground_truth(images), results)
 
 
-def _latency(task, a, backbone: str) -> tuple[float, float]:
-    """ONNX CPU latency (median ms, 1 and 2 threads... as configured) at 640x480 of the same weights."""
+def _export_640(task, a, backbone: str) -> Path:
+    """The same weights re-exported with the 480/640 resize inside the graph (the timed graph)."""
     import copy
-
-    import onnxruntime as ort
 
     from export.onnx_export import export_onnx
 
@@ -178,45 +183,58 @@ def _latency(task, a, backbone: str) -> tuple[float, float]:
     net.detector.transform.min_size = (480,)
     net.detector.transform.max_size = 640
     net.export_size = (480, 640)
+    net.export_masks = a.export_masks
     path = Path(a.logs) / "export" / f"bench_{backbone}_640.onnx"
     export_onnx(net, path)
-    options = ort.SessionOptions()
-    options.intra_op_num_threads = a.threads
-    session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    return path
+
+
+def _latencies(paths: dict[str, Path], a) -> dict[str, dict[str, float]]:
+    """Median ms of the runtime's whole call (`InstanceSegmenter`: graph, score >= 0.5, paste of the
+    kept masks) on one real 640x480 TUM frame, the models timed in turn so that the box's drift
+    hits all of them alike; plus the graph's detection count (the mask head runs on all of them)."""
     from uavloc.instseg.rgbd_io import read_rgb
+    from uavloc.instseg.segmenter import InstanceSegmenter
 
     image = read_rgb(ROOT.parent / "shared" / "data" / "rgbd_frames" / "TUM_color.png")
-    x = (image.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
-    session.run(None, {"image": x})
-    times = []
+    segmenters = {name: InstanceSegmenter(path, score_threshold=0.5, intra_op_threads=a.threads)
+                  for name, path in paths.items()}  # fmt: skip
+    graph_dets = {}
+    for name, seg in segmenters.items():
+        x = (image.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
+        graph_dets[name] = len(seg.model.run(image=x)["scores"])  # also the warm-up run
+    times: dict[str, list[float]] = {name: [] for name in paths}
     for _ in range(a.repeats):
-        start = time.perf_counter()
-        session.run(None, {"image": x})
-        times.append((time.perf_counter() - start) * 1000)
-    return float(np.median(times)), path.stat().st_size / 1e6
+        for name, seg in segmenters.items():
+            start = time.perf_counter()
+            seg(image)
+            times[name].append((time.perf_counter() - start) * 1000)
+    return {name: {"ms": float(np.median(times[name])), "MB": paths[name].stat().st_size / 1e6,
+                   "graph_detections": graph_dets[name]} for name in paths}  # fmt: skip
 
 
 def stage_latency(a) -> None:
     """ONNX latency at 640x480 only, from each run's latest checkpoint (a run still training counts)."""
     from train.checkpoint import load_task
 
-    rows = []
+    paths = {}
     for backbone in a.backbones:
         ckpt = Path(a.logs) / "train" / f"bench_{backbone}" / "checkpoints" / "last.ckpt"
         if not ckpt.is_file():
             print(f"{backbone}: no checkpoint yet ({ckpt})")
             continue
         task, _ = load_task(str(ckpt), expected_family="maskrcnn")
-        ms, mb = _latency(task, a, backbone)
-        rows.append([backbone, ms, mb])
-    print_table(f"Mask R-CNN ONNX latency at 640x480, {a.threads} thread(s), latest checkpoints; {machine()}",
-                ["backbone", "ms @640", "MB"], rows)  # fmt: skip
+        paths[backbone] = _export_640(task, a, backbone)
+    lat = _latencies(paths, a)
+    rows = [[name, v["ms"], v["graph_detections"], v["MB"]] for name, v in lat.items()]
+    print_table(f"Mask R-CNN runtime latency at 640x480 ({a.export_masks} masks), {a.threads} thread(s), "
+                f"latest checkpoints; {machine()}", ["backbone", "ms @640", "graph dets", "MB"], rows)  # fmt: skip
 
 
 def stage_report(a) -> None:
     from train.checkpoint import load_task
 
-    rows, summary = [], {}
+    summary, paths = {}, {}
     for backbone in a.backbones:
         out = Path(a.logs) / "train" / f"bench_{backbone}"
         bench = json.loads((out / "bench.json").read_text()) if (out / "bench.json").is_file() else None
@@ -231,19 +249,21 @@ def stage_report(a) -> None:
                *_data_args(a), *_model_args(a, backbone)]  # fmt: skip
         _run(cmd, Path(a.logs) / f"export_{backbone}.log")
         onnx_metrics = _onnx_map(onnx_path, a)
-        ms, mb = _latency(task, a, backbone) if a.latency else (float("nan"), float("nan"))
+        if a.latency:
+            paths[backbone] = _export_640(task, a, backbone)
         m = bench["metrics"]
-        row = {
+        summary[backbone] = {
             "segm_mAP": m.get("test/segm_mAP"), "segm_mAP50": m.get("test/segm_mAP50"),
             "bbox_mAP": m.get("test/bbox_mAP"), "onnx_segm_mAP": onnx_metrics["segm_mAP"],
-            "onnx_bbox_mAP": onnx_metrics["bbox_mAP"], "latency_ms_640": ms, "onnx_MB": mb,
+            "onnx_bbox_mAP": onnx_metrics["bbox_mAP"], "latency_ms_640": float("nan"), "onnx_MB": float("nan"),
             "train_wall_s": bench["wall_s"],
         }  # fmt: skip
-        summary[backbone] = row
-        rows.append([backbone, *row.values()])
+    for name, v in (_latencies(paths, a) if paths else {}).items():
+        summary[name].update(latency_ms_640=v["ms"], onnx_MB=v["MB"])
+    rows = [[name, *row.values()] for name, row in summary.items()]
     print_table(
         f"Mask R-CNN on synthetic indoor rooms ({a.width}x{a.height}, {a.epochs} epochs, batch {a.batch}); "
-        f"ONNX latency at 640x480, {a.threads} thread(s); {machine()}",
+        f"runtime latency at 640x480 ({a.export_masks} masks, models timed in turn), {a.threads} thread(s); {machine()}",
         [
             "backbone",
             "segm mAP",
@@ -292,6 +312,10 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--repeats", type=int, default=10)
     p.add_argument("--retrain", action="store_true")
+    p.add_argument(
+        "--export-masks", choices=["roi", "image"], default="roi",
+        help="masks of the timed graph: roi = pasted by the runtime for kept detections; image = in-graph (torchvision)",
+    )  # fmt: skip
     p.add_argument(
         "--no-latency", dest="latency", action="store_false", help="skip the 640x480 re-export timing"
     )

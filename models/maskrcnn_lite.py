@@ -21,7 +21,9 @@ R-CNN; non-matching shapes are skipped, as the thesis loads "only the same parts
 Labels follow torchvision: 0 is background, class ``c`` of ``class_names`` is label ``c + 1``.
 The exported graph (TorchScript exporter, ``dynamo=False``; batch 1, dynamic H and W) takes an RGB
 image in [0, 1] and returns ``boxes [N,4]`` (x1 y1 x2 y2, pixels of the input), ``labels [N]``,
-``scores [N]`` and ``masks [N,1,H,W]`` (probabilities pasted into the image); N may be 0.
+``scores [N]`` and ``roi_masks [N,1,M,M]`` (probabilities in each box, M = 2 x ``mask_roi_size``,
+pasted by the runtime for the detections it keeps) or, with ``export_masks: image``, torchvision's
+``masks [N,1,H,W]`` pasted inside the graph; N may be 0.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.backbone_utils import BackboneWithFPN, resnet_fpn_backbone
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
+from torchvision.models.detection.transform import resize_boxes
 from torchvision.ops import FeaturePyramidNetwork, MultiScaleRoIAlign
 from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 
@@ -48,6 +51,9 @@ from uavloc.model_metadata import TensorSpec
 FAMILY = "maskrcnn"
 MOBILEONE_BACKBONES = tuple(f"mobileone_s{i}_fpn" for i in range(5))
 BACKBONES = ("mobilenet_v3_large_fpn", *MOBILEONE_BACKBONES, "resnet50_fpn")
+# Exported masks: "roi" = [N,1,M,M] probabilities the runtime pastes into the boxes it keeps;
+# "image" = [N,1,H,W] pasted inside the graph, as torchvision exports them.
+EXPORT_MASKS = ("roi", "image")
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
@@ -115,16 +121,58 @@ def _load_partial(module: nn.Module, path: str | Path, prefix_candidates: Sequen
     return len(taken)
 
 
-class MaskRCNNExport(nn.Module):
-    """One image [1,3,H,W] in [0,1] -> (boxes, labels, scores, masks): the exported graph."""
+def _separable_conv(channels: int, relu: bool) -> nn.Sequential:
+    """3x3 depthwise + 1x1 pointwise: ~1/8 of a dense 3x3's multiply-adds at 128 channels."""
+    layers: list[nn.Module] = [
+        nn.Conv2d(channels, channels, 3, padding=1, groups=channels),
+        nn.Conv2d(channels, channels, 1),
+    ]
+    return nn.Sequential(*layers, *([nn.ReLU(inplace=True)] if relu else []))
 
-    def __init__(self, detector: MaskRCNN):
+
+def _make_separable(detector: MaskRCNN) -> None:
+    """Depthwise-separable FPN output convs and RPN conv (SSDLite-style heads).
+
+    At 640x480 the dense 3x3 convs on the stride-4 level (FPN output + RPN) cost about as much as
+    the whole MobileOne-S1 encoder in onnxruntime; torchvision has no separable option for them.
+    """
+    fpn = detector.backbone.fpn
+    for i, block in enumerate(fpn.layer_blocks):
+        fpn.layer_blocks[i] = _separable_conv(block[0].in_channels, relu=False)
+    conv = detector.rpn.head.conv
+    detector.rpn.head.conv = nn.Sequential(
+        *(_separable_conv(layer[0].in_channels, relu=True) for layer in conv)
+    )
+
+
+class MaskRCNNExport(nn.Module):
+    """One image [1,3,H,W] in [0,1] -> (boxes, labels, scores, masks): the exported graph.
+
+    ``paste_masks=False`` returns the RoI-resolution mask probabilities ``[N,1,M,M]``: torchvision
+    pastes every detection into a full-size image in an ONNX ``Loop`` (40% of a MobileOne model's
+    CPU time at 640x480, mostly for detections the runtime then drops by score), so the runtime
+    (`uavloc.instseg.paste`) pastes the kept ones into their boxes instead.
+    """
+
+    def __init__(self, detector: MaskRCNN, paste_masks: bool = False):
         super().__init__()
         self.detector = detector
+        self.paste_masks = bool(paste_masks)
 
     def forward(self, image: torch.Tensor):
-        out = self.detector([image[0]])[0]
-        return out["boxes"], out["labels"], out["scores"], out["masks"]
+        if self.paste_masks:
+            out = self.detector([image[0]])[0]
+            return out["boxes"], out["labels"], out["scores"], out["masks"]
+        # GeneralizedRCNN.forward in eval, less the paste of its transform's postprocess.
+        d = self.detector
+        original_size = (image.shape[-2], image.shape[-1])
+        images, _ = d.transform([image[0]])
+        features = d.backbone(images.tensors)
+        proposals, _ = d.rpn(images, features)
+        detections, _ = d.roi_heads(features, proposals, images.image_sizes)
+        out = detections[0]
+        boxes = resize_boxes(out["boxes"], images.image_sizes[0], original_size)
+        return boxes, out["labels"], out["scores"], out["masks"]
 
 
 @register_model("maskrcnn_lite")
@@ -162,6 +210,8 @@ class MaskRCNNLite(nn.Module):
         image_std: Sequence[float] = IMAGENET_STD,
         export_size: Sequence[int] = (240, 320),
         fpn_min_stride: int = 4,
+        export_masks: str = "roi",
+        separable_convs: bool = False,
     ):
         super().__init__()
         self.class_names = [str(c) for c in class_names]
@@ -170,6 +220,10 @@ class MaskRCNNLite(nn.Module):
         if backbone not in BACKBONES:
             raise ValueError(f"backbone {backbone!r} is not one of {BACKBONES}")
         self.backbone_name = backbone
+        if export_masks not in EXPORT_MASKS:
+            raise ValueError(f"export_masks {export_masks!r} is not one of {EXPORT_MASKS}")
+        self.export_masks = export_masks
+        self.mask_size = 2 * int(mask_roi_size)  # the mask predictor's deconvolution doubles the RoI
         if backbone == "mobilenet_v3_large_fpn":
             body = _mobilenet_backbone(
                 int(fpn_channels), int(trainable_backbone_layers), backbone_weights_path
@@ -232,6 +286,8 @@ class MaskRCNNLite(nn.Module):
             mask_head=MaskRCNNHeads(c, mask_layers, 1),
             mask_predictor=MaskRCNNPredictor(mask_layers[-1], mask_layers[-1], n_labels),
         )
+        if separable_convs:
+            _make_separable(self.detector)
         self.export_size = tuple(int(s) for s in export_size)
         self.preprocessing = {
             "min_size": int(min_size),
@@ -239,6 +295,7 @@ class MaskRCNNLite(nn.Module):
             "input": "RGB float [0,1], one image, any size (resized inside the graph)",
             "label_offset": 1,
             "backbone": backbone,
+            "masks": export_masks,
         }
         if weights_path:
             _load_partial(self, weights_path, ("", "detector."))
@@ -261,7 +318,7 @@ class MaskRCNNLite(nn.Module):
             from timm.utils import reparameterize_model
 
             detector.backbone.body = reparameterize_model(detector.backbone.body)
-        return MaskRCNNExport(detector).eval()
+        return MaskRCNNExport(detector, paste_masks=self.export_masks == "image").eval()
 
     def export_spec(self) -> ExportSpec:
         n = "detections"
@@ -272,7 +329,17 @@ class MaskRCNNLite(nn.Module):
                 TensorSpec("boxes", [n, 4], "float32", None, "x1 y1 x2 y2 in input pixels"),
                 TensorSpec("labels", [n], "int64", None, "1-based class (0 = background)"),
                 TensorSpec("scores", [n], "float32", (0.0, 1.0), "class score"),
-                TensorSpec("masks", [n, 1, "height", "width"], "float32", (0.0, 1.0), "mask probability"),
+                (
+                    TensorSpec("masks", [n, 1, "height", "width"], "float32", (0.0, 1.0), "mask probability")
+                    if self.export_masks == "image"
+                    else TensorSpec(
+                        "roi_masks",
+                        [n, 1, self.mask_size, self.mask_size],
+                        "float32",
+                        (0.0, 1.0),
+                        "mask probability in the box, torchvision's RoI layout (uavloc.instseg.paste)",
+                    )
+                ),
             ],
             dynamic_batch=False,
             dynamic_axes={"image": {2: "height", 3: "width"}},

@@ -11,6 +11,9 @@ net:
   # First FPN level of mobileone_s0_fpn: 4 (strides 4/8/16/32; 3.7x the segm mAP of 8 in
   # benchmarks/maskrcnn_compare.py at 2x its latency) or 8 (strides 8/16/32).
   fpn_min_stride: 4
+  # Depthwise-separable 3x3 convs in the FPN outputs and the RPN head (SSDLite-style): at 640x480 the
+  # dense ones on the stride-4 level cost about as much as a MobileOne-S1 encoder.
+  separable_convs: false
   trainable_backbone_layers: 6
   # Test-time short side / long-side cap; training picks one of min_size_train per image (random resize).
   min_size: 480
@@ -35,6 +38,10 @@ net:
   weights_path: null
   backbone_weights_path: null
   export_size: [240, 320]
+  # Exported masks: roi = [N,1,28,28] probabilities the runtime pastes into the boxes it keeps
+  # (benchmarks/maskrcnn_compare.py: the in-graph paste of every detection was 40% of the CPU time);
+  # image = [N,1,H,W] pasted inside the graph, as torchvision exports them.
+  export_masks: roi
 # The thesis's 1x schedule: SGD lr 0.02, momentum 0.9, weight decay 5e-4, warm-up, x0.1 at 8 and 11 of 12.
 optimizer:
   _target_: torch.optim.SGD

@@ -86,10 +86,21 @@ def test_weights_files_are_local_and_partial(tmp_path):
         MaskRCNNLite(**{**TINY, "backbone": "vgg"})
 
 
-@pytest.mark.parametrize("backbone", ["mobilenet_v3_large_fpn", "mobileone_s0_fpn"])
-def test_export_dynamic_size_and_empty_outputs(tmp_path, backbone):
+@pytest.mark.parametrize(
+    "backbone, export_masks, separable",
+    [
+        ("mobilenet_v3_large_fpn", "image", False),
+        ("mobileone_s0_fpn", "image", False),
+        ("mobileone_s0_fpn", "roi", True),
+    ],
+)
+def test_export_dynamic_size_and_empty_outputs(tmp_path, backbone, export_masks, separable):
     torch.manual_seed(0)
-    net = MaskRCNNLite(backbone=backbone, box_score_thresh=0.0, **TINY)
+    net = MaskRCNNLite(backbone=backbone, box_score_thresh=0.0, export_masks=export_masks,
+                       separable_convs=separable, **TINY)  # fmt: skip
+    if separable:  # depthwise 3x3 in the FPN outputs and the RPN conv
+        assert net.detector.backbone.fpn.layer_blocks[0][0].groups == TINY["fpn_channels"]
+        assert net.detector.rpn.head.conv[0][0].groups == TINY["fpn_channels"]
     # untrained regressors may push every box off the image; zeroed, boxes are anchors (non-empty)
     for layer in (net.detector.rpn.head.bbox_pred, net.detector.roi_heads.box_predictor.bbox_pred):
         torch.nn.init.zeros_(layer.weight)
@@ -103,10 +114,19 @@ def test_export_dynamic_size_and_empty_outputs(tmp_path, backbone):
     for h, w in [(64, 80), (100, 60)]:
         image = torch.rand(1, 3, h, w)
         boxes, labels, scores, masks = session.run(None, {"image": image.numpy()})
-        assert masks.shape[1:] == (1, h, w) and boxes.shape == (len(scores), 4)
+        m = net.mask_size
+        assert masks.shape[1:] == ((1, h, w) if export_masks == "image" else (1, m, m))
+        assert boxes.shape == (len(scores), 4) and len(scores) > 0
         with torch.no_grad():
             want = [t.numpy() for t in net.export_module()(image)]
+            pasted = net([image[0]])[0]  # torchvision's own eval output: boxes in input pixels
         assert detection_parity(want, [boxes, labels, scores, masks])["passed"]
+        np.testing.assert_allclose(want[0], pasted["boxes"].numpy(), atol=1e-3)
+
+
+def test_export_masks_option_is_checked():
+    with pytest.raises(ValueError, match="export_masks"):
+        MaskRCNNLite(**TINY, export_masks="full")
 
 
 def test_export_empty_outputs(tmp_path):
@@ -116,7 +136,8 @@ def test_export_empty_outputs(tmp_path):
     boxes, labels, scores, masks = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(
         None, {"image": np.random.default_rng(0).random((1, 3, 60, 70), dtype=np.float32)}
     )
-    assert boxes.shape == (0, 4) and labels.shape == (0,) and masks.shape == (0, 1, 60, 70)
+    m = empty.mask_size
+    assert boxes.shape == (0, 4) and labels.shape == (0,) and masks.shape == (0, 1, m, m)
 
 
 def test_detection_parity_detects_a_moved_box():

@@ -1,8 +1,10 @@
 """The exported Mask R-CNN-lite in onnxruntime: one RGB image -> boxes, 0-based labels, scores, masks.
 
 The graph (``python -m export experiment=maskrcnn_*``) resizes and normalises inside, so any image
-size works; this wrapper only converts uint8 HxWx3 to float [1, 3, H, W] in [0, 1], applies the
-score threshold and binarises the mask probabilities. A file of another family is refused.
+size works; this wrapper converts uint8 HxWx3 to float [1, 3, H, W] in [0, 1], applies the
+score threshold and pastes the kept detections' RoI mask probabilities into the image (graphs
+exported with ``export_masks: image`` paste inside; their masks are only thresholded). A file of
+another family is refused.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uavloc.errors import InputError
+from uavloc.instseg.paste import paste_roi_masks
 from uavloc.model import load
 
 FAMILY = "maskrcnn"
@@ -65,10 +68,16 @@ class InstanceSegmenter:
         x = (rgb.astype(np.float32) * np.float32(1 / 255.0)).transpose(2, 0, 1)[None]
         out = self.model.run(image=np.ascontiguousarray(x))
         keep = out["scores"] >= self.score_threshold
+        if "roi_masks" in out:  # RoI-resolution masks: pasted here, only for the kept detections
+            masks = paste_roi_masks(
+                out["roi_masks"][keep], out["boxes"][keep], *rgb.shape[:2], self.mask_threshold
+            )
+        else:  # a graph exported with export_masks=image (torchvision's in-graph paste)
+            masks = out["masks"][keep, 0] > self.mask_threshold
         return Detections(
             boxes=out["boxes"][keep].astype(np.float64),
             labels=out["labels"][keep].astype(np.int64) - self.label_offset,
             scores=out["scores"][keep].astype(np.float64),
-            masks=out["masks"][keep, 0] > self.mask_threshold,
+            masks=masks,
             class_names=self.class_names,
         )

@@ -47,6 +47,10 @@ def test_segmenter_matches_pytorch(tiny_onnx, tiny_indoor_root):
     np.testing.assert_allclose(det.scores, want["scores"].numpy(), atol=1e-4)
     np.testing.assert_array_equal(det.labels, want["labels"].numpy() - 1)
     assert det.masks.shape == (len(det), 120, 160) and det.masks.dtype == bool
+    # the runtime pastes the graph's RoI masks as torchvision pastes them in PyTorch
+    want_masks = want["masks"][:, 0].numpy() > 0.5
+    agree = (det.masks == want_masks).mean(axis=(1, 2))
+    assert want_masks.any() and agree.min() > 0.99, agree.min()
     assert det.names[0] in CLASSES
 
 
