@@ -184,7 +184,8 @@ def _export_640(task, a, backbone: str) -> Path:
     net.detector.transform.max_size = 640
     net.export_size = (480, 640)
     net.export_masks = a.export_masks
-    path = Path(a.logs) / "export" / f"bench_{backbone}_640.onnx"
+    suffix = "" if a.export_masks == "roi" else "_image"
+    path = Path(a.logs) / "export" / f"bench_{backbone}_640{suffix}.onnx"
     export_onnx(net, path)
     return path
 

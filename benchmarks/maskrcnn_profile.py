@@ -4,7 +4,8 @@
 
 One real 640x480 TUM colour frame, ``--runs`` profiled runs after a warm-up, onnxruntime's
 profiler. Node names from the TorchScript exporter carry the module path
-(``/detector/backbone/fpn/...``): kernel time is summed per ``--depth`` path components. Nodes
+(``/detector/backbone/fpn/...``): kernel time is summed per ``--depth`` path components after
+``detector``. Nodes
 without a module path (the exporter's ``Loop`` of torchvision's in-graph mask paste and the
 ``Concat`` of its results, NMS, shape ops) are listed by op type.
 """
@@ -54,6 +55,7 @@ def profile(
             continue
         name = e["name"][: -len("_kernel_time")].removeprefix("fused ")  # onnxruntime's fused nodes
         parts = [p for p in name.split("/") if p]
+        parts = parts[1:] if parts[:1] == ["detector"] else parts  # the roi graph's names lack it
         key = "/".join(parts[:depth]) if name.startswith("/") else f"op:{e['args'].get('op_name', '?')}"
         groups[key] += e["dur"] / 1000.0
     return {k: v / runs for k, v in groups.most_common()}, n_det
@@ -67,7 +69,7 @@ def main() -> None:
     )
     p.add_argument("--runs", type=int, default=5)
     p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--depth", type=int, default=3, help="module path components per group")
+    p.add_argument("--depth", type=int, default=2, help="module path components per group")
     p.add_argument("--top", type=int, default=14)
     a = p.parse_args()
     from uavloc.instseg.rgbd_io import read_rgb

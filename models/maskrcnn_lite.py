@@ -8,8 +8,8 @@ Backbones (``backbone=``):
   strides 4/8/16/32 (``fpn_min_stride=4``, the default: the P2 level small segments need; 8 drops it) into an FPN
   plus a max-pool level; reparameterised before export;
 - ``mobileone_s1_fpn`` ... ``mobileone_s4_fpn``: the same FPN on timm's wider MobileOne encoders
-  (benchmarks/maskrcnn_compare.py puts most of the gap to ResNet-50 in the encoder; not yet
-  benchmarked);
+  (in benchmarks/maskrcnn_compare.py S1 is the closest to ResNet-50; S2/S3 with a narrower FPN
+  were not better at the same budget);
 - ``resnet50_fpn``: torchvision's ResNet-50 FPN (the thesis's model; the benchmark's reference).
 
 Lite settings (input size, RPN proposals, box representation size, mask head width, detections
@@ -369,7 +369,7 @@ class MaskRCNNLite(nn.Module):
 
         Every PyTorch detection with score >= 0.3 (or in the upper half), whose score ties with no
         other (tied ones have no defined order), must have an onnxruntime detection of the same
-        label with box IoU >= 0.9 and mask IoU >= 0.8 -- at least 95% of them (near-ties may swap
+        label with box IoU >= 0.9 and soft mask IoU >= 0.8 -- at least 95% of them (near-ties may swap
         across the NMS / top-k cut); reported in the ParityReport's fields.
         """
         import onnxruntime as ort
@@ -431,11 +431,13 @@ def detection_parity(
     iou = np.where(wl[:, None] == gl[None], iou, 0.0)
     best = iou.argmax(axis=1)
     best_iou = iou[np.arange(len(wb)), best]
-    a = wm[:, 0] > 0.5
-    b = gm[best, 0] > 0.5
-    inter_m = (a & b).sum(axis=(1, 2))
-    union_m = (a | b).sum(axis=(1, 2))
-    m_iou = np.where(union_m > 0, inter_m / np.maximum(union_m, 1), 1.0)  # both empty: they agree
+    # Soft IoU of the probabilities (equal to the binary IoU for 0/1 masks): a weak model's masks
+    # hover near 0.5, where thresholding turns a 1e-3 difference into a flipped pixel.
+    a = np.clip(wm[:, 0].astype(np.float64), 0, 1)
+    b = np.clip(gm[best, 0].astype(np.float64), 0, 1)
+    inter_m = np.minimum(a, b).sum(axis=(1, 2))
+    union_m = np.maximum(a, b).sum(axis=(1, 2))
+    m_iou = np.where(union_m > 0, inter_m / np.maximum(union_m, 1e-12), 1.0)  # both empty: they agree
     ok = (best_iou >= box_iou) & (m_iou >= mask_iou)
     return {
         # near-equal scores may still swap across the NMS / top-k cut: a small unmatched share is allowed

@@ -158,3 +158,17 @@ def test_detection_parity_detects_a_moved_box():
     assert stats["passed"] and stats["n_torch"] == 0
     distinct = [tied[0], tied[1], np.array([0.6, 0.5]), tied[3]]
     assert not detection_parity(distinct, [tied[0][1:], tied[1][1:], np.array([0.5]), tied[3][1:]])["passed"]
+
+
+def test_detection_parity_compares_soft_masks():
+    # a weak model's masks hover near 0.5: a 1e-3 difference flips every pixel of the binary mask,
+    # which is not an export error; the soft IoU of the probabilities is 0.996
+    boxes = np.array([[0.0, 0.0, 10.0, 10.0]])
+    checker = (np.indices((12, 12)).sum(axis=0) % 2 * 2 - 1).astype(np.float32)
+    near_half = lambda sign: (0.5 + sign * 1e-3 * checker)[None, None]  # noqa: E731
+    want = [boxes, np.array([1]), np.array([0.9]), near_half(1)]
+    got = [boxes, np.array([1]), np.array([0.9]), near_half(-1)]
+    assert ((want[3] > 0.5) != (got[3] > 0.5)).all()
+    assert detection_parity(want, got)["passed"]
+    empty = [boxes, np.array([1]), np.array([0.9]), np.zeros_like(want[3])]
+    assert not detection_parity(want, empty)["passed"]
