@@ -200,10 +200,10 @@ def _latencies(paths: dict[str, Path], a) -> dict[str, dict[str, float]]:
     image = read_rgb(ROOT.parent / "shared" / "data" / "rgbd_frames" / "TUM_color.png")
     segmenters = {name: InstanceSegmenter(path, score_threshold=0.5, intra_op_threads=a.threads)
                   for name, path in paths.items()}  # fmt: skip
-    graph_dets = {}
-    for name, seg in segmenters.items():
-        x = (image.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
-        graph_dets[name] = len(seg.model.run(image=x)["scores"])  # also the warm-up run
+    x = (image.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
+    graph_dets = {
+        name: len(seg.model.run(image=x)["scores"]) for name, seg in segmenters.items()
+    }  # + warm-up
     times: dict[str, list[float]] = {name: [] for name in paths}
     for _ in range(a.repeats):
         for name, seg in segmenters.items():

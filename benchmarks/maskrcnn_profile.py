@@ -36,14 +36,12 @@ def profile(
 
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads
-    warm = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
     x = (image.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
-    n_det = len(warm.run(["scores"], {"image": x})[0])
     with tempfile.TemporaryDirectory() as tmp:
         options.enable_profiling = True
         options.profile_file_prefix = os.path.join(tmp, "prof")
         session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        session.run(None, {"image": x})  # warm-up, dropped below
+        n_det = len(session.run(["scores"], {"image": x})[0])  # the warm-up, dropped below
         for _ in range(runs):
             session.run(None, {"image": x})
         events = json.loads(Path(session.end_profiling()).read_text())

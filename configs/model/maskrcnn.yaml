@@ -39,7 +39,7 @@ net:
   backbone_weights_path: null
   export_size: [240, 320]
   # Exported masks: roi = [N,1,28,28] probabilities the runtime pastes into the boxes it keeps
-  # (benchmarks/maskrcnn_compare.py: the in-graph paste of every detection was 40% of the CPU time);
+  # (benchmarks/maskrcnn_profile.py: the in-graph paste of every detection was 40% of the CPU time);
   # image = [N,1,H,W] pasted inside the graph, as torchvision exports them.
   export_masks: roi
 # The thesis's 1x schedule: SGD lr 0.02, momentum 0.9, weight decay 5e-4, warm-up, x0.1 at 8 and 11 of 12.

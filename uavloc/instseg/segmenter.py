@@ -68,14 +68,13 @@ class InstanceSegmenter:
         x = (rgb.astype(np.float32) * np.float32(1 / 255.0)).transpose(2, 0, 1)[None]
         out = self.model.run(image=np.ascontiguousarray(x))
         keep = out["scores"] >= self.score_threshold
+        boxes = out["boxes"][keep]
         if "roi_masks" in out:  # RoI-resolution masks: pasted here, only for the kept detections
-            masks = paste_roi_masks(
-                out["roi_masks"][keep], out["boxes"][keep], *rgb.shape[:2], self.mask_threshold
-            )
+            masks = paste_roi_masks(out["roi_masks"][keep], boxes, *rgb.shape[:2], self.mask_threshold)
         else:  # a graph exported with export_masks=image (torchvision's in-graph paste)
             masks = out["masks"][keep, 0] > self.mask_threshold
         return Detections(
-            boxes=out["boxes"][keep].astype(np.float64),
+            boxes=boxes.astype(np.float64),
             labels=out["labels"][keep].astype(np.int64) - self.label_offset,
             scores=out["scores"][keep].astype(np.float64),
             masks=masks,
