@@ -21,6 +21,7 @@ from uavloc.model_metadata import TensorSpec
 FAMILY = "pilot"
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
+INPUT_NORMS = ("dataset", "per_image")
 
 
 def _conv_bn_relu(c_in: int, c_out: int) -> nn.Sequential:
@@ -70,8 +71,12 @@ class MobileOneUNet(nn.Module):
         mean: Sequence[float] = IMAGENET_MEAN,
         std: Sequence[float] = IMAGENET_STD,
         export_size: Sequence[int] = (256, 256),
+        input_norm: str = "dataset",
+        input_clip: float = 5.0,
     ):
         super().__init__()
+        if input_norm not in INPUT_NORMS:
+            raise ValueError(f"input_norm={input_norm!r}: choose one of {INPUT_NORMS}")
         kwargs = {}
         if pretrained_path:  # local weights only: nothing is downloaded
             kwargs = dict(pretrained=True, pretrained_cfg_overlay=dict(file=str(pretrained_path)))
@@ -95,9 +100,23 @@ class MobileOneUNet(nn.Module):
         self.feature_dim = int(feature_dim)
         self.export_size = tuple(int(s) for s in export_size)
         self.encoder_name = encoder
+        self.input_norm = input_norm
+        self.input_clip = float(input_clip)
+
+    def normalize(self, image: torch.Tensor) -> torch.Tensor:
+        """Encoder input. ``dataset``: fixed (ImageNet) mean/std. ``per_image``: each image's own
+        channel means and one contrast scale, clipped at +-input_clip: fog (a blend towards the
+        airlight) and night (a dark exposure) then reach the encoder with the contrast of a clear
+        day, which a fixed normalisation cannot give them; the bright lamps of a night frame are
+        clipped instead of dominating the scale."""
+        if self.input_norm == "dataset":
+            return (image - self.mean) / self.std
+        centred = image - image.mean(dim=(2, 3), keepdim=True)
+        scale = centred.square().mean(dim=(1, 2, 3), keepdim=True).sqrt().clamp_min(1e-3)
+        return (centred / scale).clamp(-self.input_clip, self.input_clip)
 
     def forward(self, image: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        e1, e2, e3 = self.encoder((image - self.mean) / self.std)
+        e1, e2, e3 = self.encoder(self.normalize(image))
         pyramid, x = [], e3
         for block, skip, proj, conf in zip(self.decoder, (e2, e1, None), self.projections, self.confidences):
             x = block(x, skip)
@@ -151,6 +170,7 @@ class MobileOneUNet(nn.Module):
                 "levels": [4, 2, 1],
                 "input_multiple": 8,
                 "mean_std_inside": True,
+                "input_norm": self.input_norm,
                 "encoder": self.encoder_name,
             },
         )

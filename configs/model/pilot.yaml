@@ -11,6 +11,10 @@ net:
     feature_dim: 32
     # (height, width) of the traced export; the ONNX graph is dynamic in both.
     export_size: [192, 256]
+    # Encoder input: dataset (fixed ImageNet mean/std) or per_image (each image's channel means and
+    # contrast, clipped at +-input_clip): per_image gives fog and night frames a clear day's contrast.
+    input_norm: dataset
+    input_clip: 5.0
   lm:
     _target_: models.lm.JNGO
     # LM iterations at the coarse / mid / fine level (the paper's 2/3/4).
