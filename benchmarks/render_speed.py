@@ -1,7 +1,7 @@
 """Renderer speed: ms per RGB + depth frame (render + readback) for 256^2- and 512^2-vertex maps.
 
     python benchmarks/render_speed.py [--sizes 256 512] [--frames 40] [--width 512 --height 512]
-                                      [--processes N] [--anisotropy 8]
+                                      [--processes N] [--anisotropy A]
 
 A synthetic terrain (smooth hills, 2 m cells) textured with a 2x-resolution orthophoto, seen by a
 512x512 camera either from straight above with the whole map in view (every tile drawn: the worst
@@ -117,7 +117,7 @@ def main() -> None:
     ap.add_argument("--width", type=int, default=512)
     ap.add_argument("--height", type=int, default=512)
     ap.add_argument("--tile-cells", type=int, default=128)
-    ap.add_argument("--anisotropy", type=float, default=8.0)
+    ap.add_argument("--anisotropy", type=float, default=None, help="default: the renderer's (1 on llvmpipe)")
     ap.add_argument(
         "--lod",
         type=float,
@@ -153,7 +153,7 @@ def main() -> None:
     )
     print_table(
         f"ms per {args.width}x{args.height} frame (render + readback), median of {args.frames}, "
-        f"tiles of {args.tile_cells} cells, anisotropy {args.anisotropy:g}",
+        f"tiles of {args.tile_cells} cells, anisotropy {args.anisotropy}",
         ["map vertices", "view", "lod_error_px", "outputs", "median ms", "p90 ms", "build+upload ms"],
         rows,
     )

@@ -103,10 +103,27 @@ def _check_pose(T: Any, name: str) -> np.ndarray:
     return T
 
 
+SOFTWARE_RASTERISERS = ("llvmpipe", "softpipe", "swrast")
+
+
+def default_anisotropy(gl_renderer: str) -> float:
+    """8 on a GPU driver, 1 (off) on Mesa's software rasterisers.
+
+    Why off there: llvmpipe's anisotropic texture filter (Mesa 22.3.6 on this project's machines) spends
+    minutes on some views: one 32k-triangle terrain tile of a SynthCity-like map, seen straight down from
+    500 m, took 120 s with any anisotropy above 1 and 34 ms without, a pose away from views that took
+    40 ms. A tracker waiting for that reference gives up (``FlightConfig.render_timeout_s``) and the
+    flight stops. Off costs a little sharpness at grazing angles, which near-nadir aerial views rarely have.
+    """
+    name = gl_renderer.lower()
+    return 1.0 if any(s in name for s in SOFTWARE_RASTERISERS) else 8.0
+
+
 class Renderer:
     """Headless renderer; ``width, height`` size the first framebuffer (other camera sizes get their own).
 
-    ``anisotropy`` caps anisotropic filtering (clamped to the driver's maximum; 1 disables it),
+    ``anisotropy`` caps anisotropic filtering (clamped to the driver's maximum; 1 disables it; None:
+    8 on a GPU driver, 1 on Mesa's software rasterisers, see :func:`default_anisotropy`),
     ``background`` is the RGB of pixels where nothing was drawn. ``lod_error_px > 0`` turns on terrain
     levels of detail: each visible tile is drawn at the coarsest level whose height error, seen from
     its nearest point, projects to at most that many pixels (skirts hide the cracks between levels);
@@ -119,7 +136,7 @@ class Renderer:
         height: int = 512,
         backend: str = "egl",
         *,
-        anisotropy: float = 8.0,
+        anisotropy: float | None = None,
         background: tuple[int, int, int] = (0, 0, 0),
         device_index: int | None = None,
         lod_error_px: float = 0.0,
@@ -133,6 +150,8 @@ class Renderer:
         info = self.ctx.info
         self.gl_renderer = f"{info['GL_RENDERER']} ({info['GL_VERSION']})"
         self.max_texture_size = int(info["GL_MAX_TEXTURE_SIZE"])
+        if anisotropy is None:
+            anisotropy = default_anisotropy(info["GL_RENDERER"])
         self.anisotropy = float(max(1.0, min(float(anisotropy), float(self.ctx.max_anisotropy or 1.0))))
         bg = np.asarray(background, dtype=np.float64)
         if bg.shape != (3,) or not np.all((bg >= 0) & (bg <= 255)):

@@ -114,6 +114,16 @@ def test_background_and_life_cycle():
     r.close()  # idempotent
 
 
+def test_anisotropy_defaults_off_on_software_rasterisers_only(renderer):
+    """llvmpipe's anisotropic filter can take minutes on one view (renderer.default_anisotropy)."""
+    assert renderer_module.default_anisotropy("llvmpipe (LLVM 15.0.6, 256 bits)") == 1.0
+    assert renderer_module.default_anisotropy("NVIDIA H100 80GB HBM3/PCIe/SSE2") == 8.0
+    want = renderer_module.default_anisotropy(renderer.ctx.info["GL_RENDERER"])
+    assert renderer.anisotropy == min(want, max(1.0, float(renderer.ctx.max_anisotropy or 1.0)))
+    with Renderer(16, 16, anisotropy=4.0) as r:  # an explicit setting is kept (clamped to the driver's cap)
+        assert r.anisotropy == min(4.0, max(1.0, float(r.ctx.max_anisotropy or 1.0)))
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [
