@@ -6,6 +6,8 @@ import argparse
 import logging
 from pathlib import Path
 
+import numpy as np
+
 from uavloc.localization.flight import FlightConfig
 
 
@@ -61,6 +63,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--match", default=None, help="only sequences whose name contains this")
     p.set_defaults(func=_evaluate)
 
+    p = sub.add_parser(
+        "calibrate-cost",
+        help="choose a PiLoT model's acceptance threshold (max_cost) from evaluated held-out flights",
+    )
+    p.add_argument("--model", required=True, help="PiLoT feature extractor the flights were run with")
+    p.add_argument(
+        "--runs", nargs="+", required=True, help="`uavloc evaluate --out` folders of held-out flights"
+    )
+    p.add_argument(
+        "--precision", type=float, default=0.95, help="share of accepted frames that must be right"
+    )
+    p.add_argument("--good-m", type=float, default=5.0, help="a frame is right within this translation error")
+    p.add_argument("--good-deg", type=float, default=5.0, help="... and this rotation error")
+    p.add_argument("--out", default=None, help="write the model with this max_cost here (may be --model)")
+    p.set_defaults(func=_calibrate_cost)
+
 
 def _settings(args: argparse.Namespace) -> dict:
     localizer = {} if args.max_cost is None else {"max_cost": args.max_cost}
@@ -101,4 +119,33 @@ def _evaluate(args: argparse.Namespace) -> int:
         args.model, Path(args.root), Path(args.out), match=args.match, threads=args.threads, **_settings(args)
     )
     print(table)
+    return 0
+
+
+def _calibrate_cost(args: argparse.Namespace) -> int:
+    from uavloc.localization.cost_calibration import (
+        acceptance_threshold,
+        read_flight_costs,
+        threshold_table,
+        write_max_cost,
+    )
+    from uavloc.localization.localizer import LocalizerConfig
+    from uavloc.model import read_metadata
+
+    current = LocalizerConfig.from_model(read_metadata(args.model).preprocessing).max_cost
+    samples = read_flight_costs(args.runs, args.good_m, args.good_deg)
+    chosen = acceptance_threshold(samples.cost, samples.good, args.precision)
+    grid = sorted({round(float(q), 3) for q in np.quantile(samples.cost, np.linspace(0.1, 1.0, 10))}
+                  | {round(current, 3), round(chosen, 3)})  # fmt: skip
+    print(threshold_table(samples, grid))
+    print(
+        f"{len(samples.cost)} solved frames of {samples.sequences} flights, {samples.good.mean():.1%} right "
+        f"(within {args.good_m:g} m / {args.good_deg:g} deg); max_cost for precision {args.precision:g}: "
+        f"{chosen:.4f} (the model's now: {current:g})"
+    )
+    if args.out:
+        info = {"precision": args.precision, "good_m": args.good_m, "good_deg": args.good_deg,
+                "frames": int(len(samples.cost)), "flights": samples.sequences,
+                "runs": [str(r) for r in args.runs]}  # fmt: skip
+        print(f"wrote {write_max_cost(args.model, args.out, chosen, info)}")
     return 0

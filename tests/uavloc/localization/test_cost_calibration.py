@@ -1,0 +1,128 @@
+"""A PiLoT model's acceptance threshold from evaluated flights: the threshold rule against a brute-force
+reference, the frames.csv reader, the metadata the runtime then reads, and the CLI."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uavloc.cli import main
+from uavloc.errors import DataError, InputError, ModelFileError
+from uavloc.localization.cost_calibration import acceptance_threshold, read_flight_costs, write_max_cost
+from uavloc.localization.localizer import LocalizerConfig
+from uavloc.model import read_metadata
+
+
+@pytest.fixture(scope="module")
+def pilot_onnx(tmp_path_factory) -> Path:
+    import torch
+
+    from export.onnx_export import export_onnx
+    from models.mobileone_unet import MobileOneUNet
+
+    torch.manual_seed(0)
+    net = MobileOneUNet(decoder_channels=(16, 16, 8), feature_dim=8, export_size=(48, 64))
+    path = tmp_path_factory.mktemp("pilot") / "pilot.onnx"
+    export_onnx(net, path, dynamo=False)
+    return path
+
+
+def _brute_force(cost: np.ndarray, good: np.ndarray, precision: float) -> float:
+    best = 0.0
+    for t in np.unique(cost):
+        keep = cost <= t
+        if good[keep].mean() >= precision:
+            best = max(best, float(t))
+    return best
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_threshold_is_the_largest_cost_meeting_the_precision(seed):
+    rng = np.random.default_rng(seed)
+    n = 400
+    good = rng.random(n) < 0.8
+    cost = np.where(good, rng.gamma(2.0, 0.05, n), rng.gamma(6.0, 0.05, n)).round(3)  # rounding: ties
+    for precision in (0.8, 0.9, 0.95, 0.99):
+        assert acceptance_threshold(cost, good, precision) == pytest.approx(
+            _brute_force(cost, good, precision)
+        )
+
+
+def test_threshold_edge_cases():
+    assert acceptance_threshold(np.array([0.1, 0.2]), np.array([False, True]), 0.9) == 0.0  # accept nothing
+    assert acceptance_threshold(np.array([0.3, 0.1]), np.array([True, True]), 1.0) == 0.3
+    # a right and a wrong frame of equal cost are accepted or rejected together
+    assert acceptance_threshold(np.array([0.1, 0.2, 0.2]), np.array([True, True, False]), 0.7) == 0.1
+    with pytest.raises(InputError, match="precision"):
+        acceptance_threshold(np.array([0.1]), np.array([True]), 0.0)
+    with pytest.raises(InputError, match="equal-length"):
+        acceptance_threshold(np.array([0.1, 0.2]), np.array([True]), 0.9)
+
+
+def _write_flight(folder: Path, costs, errors_m, errors_deg, truth: bool = True) -> None:
+    folder.mkdir(parents=True)
+    head = "name,accepted,cost" + (",error_translation_m,error_rotation_deg" if truth else "")
+    lines = [head]
+    for i, (c, em, ed) in enumerate(zip(costs, errors_m, errors_deg)):
+        lines.append(f"{i:05d}.png,1,{c}" + (f",{em},{ed}" if truth else ""))
+    (folder / "frames.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_flight_costs_are_read_from_evaluate_folders(tmp_path):
+    _write_flight(tmp_path / "run" / "seq_a", [0.1, 0.2, "inf"], [1.0, 7.0, 0.5], [0.5, 0.5, 0.1])
+    _write_flight(tmp_path / "run" / "seq_b", [0.3], [4.0], [6.0])
+    samples = read_flight_costs([tmp_path / "run"], good_m=5.0, good_deg=5.0)
+    assert samples.sequences == 2
+    np.testing.assert_array_equal(np.sort(samples.cost), [0.1, 0.2, 0.3])  # the unsolved frame is skipped
+    assert dict(zip(samples.cost.tolist(), samples.good.tolist())) == {0.1: True, 0.2: False, 0.3: False}
+    _write_flight(tmp_path / "blind" / "seq", [0.1], [0], [0], truth=False)
+    with pytest.raises(DataError, match="no error columns"):
+        read_flight_costs([tmp_path / "blind"])
+    with pytest.raises(DataError, match="no frames.csv"):
+        read_flight_costs([tmp_path / "empty_missing"])
+
+
+def test_written_threshold_is_what_the_runtime_uses(pilot_onnx, tmp_path):
+    before = read_metadata(pilot_onnx)
+    assert LocalizerConfig.from_model(before.preprocessing).max_cost == LocalizerConfig.max_cost
+    out = write_max_cost(pilot_onnx, tmp_path / "cal.onnx", 0.123, {"precision": 0.95})
+    after = read_metadata(out)
+    assert LocalizerConfig.from_model(after.preprocessing).max_cost == pytest.approx(0.123)
+    assert after.preprocessing["cost_calibration"] == {"precision": 0.95}
+    assert {k: v for k, v in after.preprocessing.items() if k not in ("max_cost", "cost_calibration")} == (
+        before.preprocessing
+    )
+    assert after.family == before.family and after.outputs == before.outputs
+    assert not list(tmp_path.glob(".*.tmp"))  # the temp file was renamed, not left behind
+    with pytest.raises(InputError, match="finite"):
+        write_max_cost(pilot_onnx, tmp_path / "bad.onnx", float("nan"), {})
+    assert not (tmp_path / "bad.onnx").exists()
+
+
+def test_other_families_are_refused(pilot_onnx, tmp_path):
+    import onnx
+
+    proto = onnx.load(str(pilot_onnx))
+    for prop in proto.metadata_props:
+        if prop.key == "uavloc.family":
+            prop.value = "yolo"
+    onnx.save(proto, str(tmp_path / "det.onnx"))
+    with pytest.raises(ModelFileError, match="'yolo' model"):
+        write_max_cost(tmp_path / "det.onnx", tmp_path / "out.onnx", 0.2, {})
+
+
+def test_cli_prints_the_table_and_writes_the_model(pilot_onnx, tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    good = rng.random(200) < 0.7
+    cost = np.where(good, rng.uniform(0.0, 0.2, 200), rng.uniform(0.1, 0.5, 200))
+    err = np.where(good, 1.0, 20.0)
+    _write_flight(tmp_path / "run" / "seq", cost.tolist(), err.tolist(), err.tolist())
+    out = tmp_path / "cal.onnx"
+    assert main(["calibrate-cost", "--model", str(pilot_onnx), "--runs", str(tmp_path / "run"),
+                 "--precision", "0.9", "--out", str(out)]) == 0  # fmt: skip
+    text = capsys.readouterr().out
+    want = acceptance_threshold(cost, good, 0.9)
+    assert f"{want:.4f}" in text and "| max_cost |" in text
+    assert LocalizerConfig.from_model(read_metadata(out).preprocessing).max_cost == pytest.approx(want)

@@ -1,0 +1,140 @@
+"""The acceptance threshold of a PiLoT model, calibrated on held-out flights: ``uavloc calibrate-cost``.
+
+Why: the tracker accepts a frame when its final feature-metric cost is at most ``max_cost``, and
+that cost's scale belongs to the model (its features, its confidence heads, its input
+normalisation), not to the tracker. A fixed default that suits one model accepts another's failed
+cold starts (measured: a per-image-normalised model accepted 10 m / 11 deg starts at cost 0.29 under
+the default 0.42 and then drifted hundreds of metres). The threshold is chosen from what
+``uavloc evaluate`` wrote for flights with ground truth, so the model's own cost-error relation
+decides it, and it travels in the model file's metadata (``preprocessing.max_cost``), which
+:meth:`LocalizerConfig.from_model` reads.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from uavloc.errors import DataError, InputError, ModelFileError
+from uavloc.model import read_metadata
+
+CALIBRATABLE_FAMILIES = ("pilot",)
+
+
+@dataclass
+class CostSamples:
+    """Final cost of every solved frame and whether its pose was right (within the tolerances)."""
+
+    cost: np.ndarray  # float64 [N]
+    good: np.ndarray  # bool [N]
+    sequences: int
+
+
+def read_flight_costs(runs: Iterable[str | Path], good_m: float = 5.0, good_deg: float = 5.0) -> CostSamples:
+    """Costs and correctness of the frames under ``uavloc evaluate`` output folders (``*/frames.csv``).
+
+    Frames without a finite cost (nothing solved) carry no information about the threshold and are
+    skipped; a folder without ground-truth errors is refused, since correctness cannot be judged.
+    """
+    costs, good, n_seq = [], [], 0
+    for run in runs:
+        run = Path(run)
+        files = sorted(run.glob("*/frames.csv")) + (
+            [run / "frames.csv"] if (run / "frames.csv").is_file() else []
+        )
+        if not files:
+            raise DataError(f"{run}: no frames.csv below it; pass folders written by `uavloc evaluate`")
+        for f in files:
+            with open(f, newline="") as fh:
+                rows = list(csv.DictReader(fh))
+            if rows and "error_translation_m" not in rows[0]:
+                raise DataError(
+                    f"{f}: no error columns (the flight had no ground truth); calibrate on flights with poses"
+                )
+            n_seq += 1
+            for r in rows:
+                c = float(r["cost"]) if r["cost"] not in ("", None) else math.inf
+                if not math.isfinite(c):
+                    continue
+                costs.append(c)
+                good.append(
+                    float(r["error_translation_m"]) <= good_m and float(r["error_rotation_deg"]) <= good_deg
+                )
+    if not costs:
+        raise DataError(f"no solved frames under {[str(r) for r in runs]}; nothing to calibrate on")
+    return CostSamples(np.asarray(costs, np.float64), np.asarray(good, bool), n_seq)
+
+
+def acceptance_threshold(cost: np.ndarray, good: np.ndarray, precision: float = 0.95) -> float:
+    """The largest cost ``t`` such that, among frames of cost <= t, at least ``precision`` are right.
+
+    Returns the cost of the last frame of the longest such prefix (sorted by cost); 0.0 when even the
+    lowest-cost frame is wrong (accepting nothing is then the only threshold that meets the target).
+    """
+    if not 0.0 < precision <= 1.0:
+        raise InputError(f"precision must be in (0, 1], got {precision}")
+    cost, good = np.asarray(cost, np.float64), np.asarray(good, bool)
+    if cost.shape != good.shape or cost.ndim != 1 or not len(cost):
+        raise InputError(f"cost and good must be equal-length 1-D arrays, got {cost.shape} and {good.shape}")
+    order = np.argsort(cost, kind="stable")
+    c, g = cost[order], good[order]
+    # Cut only between distinct costs: frames with equal cost are accepted or rejected together.
+    last_of_value = np.r_[c[1:] != c[:-1], True]
+    prefix_precision = np.cumsum(g) / np.arange(1, len(g) + 1)
+    ok = np.flatnonzero(last_of_value & (prefix_precision >= precision))
+    return float(c[ok[-1]]) if len(ok) else 0.0
+
+
+def threshold_table(samples: CostSamples, thresholds: Iterable[float]) -> str:
+    """Markdown: per threshold, the share of right frames kept and of wrong frames let through."""
+    lines = ["| max_cost | right frames accepted | wrong frames accepted | precision |", "|---|---|---|---|"]
+    c, g = samples.cost, samples.good
+    for t in thresholds:
+        acc = c <= t
+        kept = acc[g].mean() if g.any() else float("nan")
+        through = acc[~g].mean() if (~g).any() else float("nan")
+        prec = g[acc].mean() if acc.any() else float("nan")
+        lines.append(f"| {t:.3f} | {kept:.3f} | {through:.3f} | {prec:.3f} |")
+    return "\n".join(lines)
+
+
+def write_max_cost(model: str | Path, out: str | Path, max_cost: float, info: dict) -> Path:
+    """Copy ``model`` to ``out`` (may be the same path) with ``preprocessing.max_cost`` set; atomic."""
+    import onnx
+
+    model, out = Path(model), Path(out)
+    meta = read_metadata(model)
+    if meta.family not in CALIBRATABLE_FAMILIES:
+        raise ModelFileError(
+            f"{model}: a '{meta.family}' model; the cost threshold belongs to {list(CALIBRATABLE_FAMILIES)} models"
+        )
+    if not (math.isfinite(max_cost) and max_cost >= 0):
+        raise InputError(f"max_cost must be finite and >= 0, got {max_cost}")
+    proto = onnx.load(str(model))
+    for prop in proto.metadata_props:
+        if prop.key == "uavloc.preprocessing":
+            pre = json.loads(prop.value)
+            pre["max_cost"] = float(max_cost)
+            pre["cost_calibration"] = info
+            prop.value = json.dumps(pre, sort_keys=True)
+            break
+    else:
+        raise ModelFileError(f"{model}: no uavloc metadata; export it with `python -m export`")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        onnx.save(proto, tmp)
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return out
