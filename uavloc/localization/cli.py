@@ -71,8 +71,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--runs", nargs="+", required=True, help="`uavloc evaluate --out` folders of held-out flights"
     )
-    p.add_argument(
-        "--precision", type=float, default=0.95, help="share of accepted frames that must be right"
+    rule = p.add_mutually_exclusive_group()
+    rule.add_argument(
+        "--false-accept", type=float, default=None,
+        help="share of wrong frames that may be accepted (the default rule, 0.05)",
+    )  # fmt: skip
+    rule.add_argument(
+        "--precision", type=float, default=None, help="share of accepted frames that must be right"
     )
     p.add_argument("--good-m", type=float, default=5.0, help="a frame is right within this translation error")
     p.add_argument("--good-deg", type=float, default=5.0, help="... and this rotation error")
@@ -125,6 +130,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _calibrate_cost(args: argparse.Namespace) -> int:
     from uavloc.localization.cost_calibration import (
         acceptance_threshold,
+        false_accept_threshold,
         read_flight_costs,
         threshold_table,
         write_max_cost,
@@ -134,17 +140,22 @@ def _calibrate_cost(args: argparse.Namespace) -> int:
 
     current = LocalizerConfig.from_model(read_metadata(args.model).preprocessing).max_cost
     samples = read_flight_costs(args.runs, args.good_m, args.good_deg)
-    chosen = acceptance_threshold(samples.cost, samples.good, args.precision)
+    if args.precision is not None:
+        rule = {"precision": args.precision}
+        chosen = acceptance_threshold(samples.cost, samples.good, args.precision)
+    else:
+        rule = {"false_accept": 0.05 if args.false_accept is None else args.false_accept}
+        chosen = false_accept_threshold(samples.cost, samples.good, rule["false_accept"])
     grid = sorted({round(float(q), 3) for q in np.quantile(samples.cost, np.linspace(0.1, 1.0, 10))}
                   | {round(current, 3), round(chosen, 3)})  # fmt: skip
     print(threshold_table(samples, grid))
     print(
         f"{len(samples.cost)} solved frames of {samples.sequences} flights, {samples.good.mean():.1%} right "
-        f"(within {args.good_m:g} m / {args.good_deg:g} deg); max_cost for precision {args.precision:g}: "
+        f"(within {args.good_m:g} m / {args.good_deg:g} deg); max_cost for {rule}: "
         f"{chosen:.4f} (the model's now: {current:g})"
     )
     if args.out:
-        info = {"precision": args.precision, "good_m": args.good_m, "good_deg": args.good_deg,
+        info = {**rule, "good_m": args.good_m, "good_deg": args.good_deg,
                 "frames": int(len(samples.cost)), "flights": samples.sequences,
                 "runs": [str(r) for r in args.runs]}  # fmt: skip
         print(f"wrote {write_max_cost(args.model, args.out, chosen, info)}")

@@ -81,9 +81,7 @@ def acceptance_threshold(cost: np.ndarray, good: np.ndarray, precision: float = 
     """
     if not 0.0 < precision <= 1.0:
         raise InputError(f"precision must be in (0, 1], got {precision}")
-    cost, good = np.asarray(cost, np.float64), np.asarray(good, bool)
-    if cost.shape != good.shape or cost.ndim != 1 or not len(cost):
-        raise InputError(f"cost and good must be equal-length 1-D arrays, got {cost.shape} and {good.shape}")
+    cost, good = _check(cost, good)
     order = np.argsort(cost, kind="stable")
     c, g = cost[order], good[order]
     # Cut only between distinct costs: frames with equal cost are accepted or rejected together.
@@ -91,6 +89,35 @@ def acceptance_threshold(cost: np.ndarray, good: np.ndarray, precision: float = 
     prefix_precision = np.cumsum(g) / np.arange(1, len(g) + 1)
     ok = np.flatnonzero(last_of_value & (prefix_precision >= precision))
     return float(c[ok[-1]]) if len(ok) else 0.0
+
+
+def false_accept_threshold(cost: np.ndarray, good: np.ndarray, rate: float = 0.05) -> float:
+    """The largest cost ``t`` that lets at most ``rate`` of the wrong frames through (cost <= t).
+
+    The tracker's asymmetric risk: a wrong frame accepted feeds the motion model and can carry the
+    track away for good, a right frame rejected only costs one prediction. 0.0 when no threshold
+    lets through few enough (only possible for rate < 1 / wrong frames with ties at the lowest cost).
+    """
+    if not 0.0 <= rate < 1.0:
+        raise InputError(f"rate must be in [0, 1), got {rate}")
+    cost, good = _check(cost, good)
+    wrong = np.sort(cost[~good])
+    if not len(wrong):
+        return float(cost.max())  # nothing wrong to keep out
+    # Accept all right frames below the first wrong cost that must stay rejected.
+    allowed = int(np.floor(rate * len(wrong) + 1e-9))
+    if allowed >= len(wrong):
+        return float(cost.max())
+    first_rejected = wrong[allowed]
+    below = cost[cost < first_rejected]
+    return float(below.max()) if len(below) else 0.0
+
+
+def _check(cost: np.ndarray, good: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    cost, good = np.asarray(cost, np.float64), np.asarray(good, bool)
+    if cost.shape != good.shape or cost.ndim != 1 or not len(cost):
+        raise InputError(f"cost and good must be equal-length 1-D arrays, got {cost.shape} and {good.shape}")
+    return cost, good
 
 
 def threshold_table(samples: CostSamples, thresholds: Iterable[float]) -> str:

@@ -10,7 +10,12 @@ import pytest
 
 from uavloc.cli import main
 from uavloc.errors import DataError, InputError, ModelFileError
-from uavloc.localization.cost_calibration import acceptance_threshold, read_flight_costs, write_max_cost
+from uavloc.localization.cost_calibration import (
+    acceptance_threshold,
+    false_accept_threshold,
+    read_flight_costs,
+    write_max_cost,
+)
 from uavloc.localization.localizer import LocalizerConfig
 from uavloc.model import read_metadata
 
@@ -48,6 +53,29 @@ def test_threshold_is_the_largest_cost_meeting_the_precision(seed):
         assert acceptance_threshold(cost, good, precision) == pytest.approx(
             _brute_force(cost, good, precision)
         )
+
+
+def _brute_force_false_accept(cost: np.ndarray, good: np.ndarray, rate: float) -> float:
+    best = 0.0
+    for t in np.unique(cost):
+        if np.sum(cost[~good] <= t) <= rate * np.sum(~good) + 1e-9:
+            best = max(best, float(t))
+    return best
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_false_accept_threshold_lets_through_at_most_the_rate(seed):
+    rng = np.random.default_rng(seed)
+    n = 400
+    good = rng.random(n) < 0.8
+    cost = np.where(good, rng.gamma(2.0, 0.05, n), rng.gamma(6.0, 0.05, n)).round(3)
+    for rate in (0.0, 0.01, 0.05, 0.2):
+        t = false_accept_threshold(cost, good, rate)
+        assert t == pytest.approx(_brute_force_false_accept(cost, good, rate))
+        assert np.mean(cost[~good] <= t) <= rate + 1e-12
+    assert false_accept_threshold(np.array([0.1, 0.2]), np.array([True, True]), 0.05) == 0.2  # nothing wrong
+    with pytest.raises(InputError, match="rate"):
+        false_accept_threshold(cost, good, 1.0)
 
 
 def test_threshold_edge_cases():
@@ -126,3 +154,6 @@ def test_cli_prints_the_table_and_writes_the_model(pilot_onnx, tmp_path, capsys)
     want = acceptance_threshold(cost, good, 0.9)
     assert f"{want:.4f}" in text and "| max_cost |" in text
     assert LocalizerConfig.from_model(read_metadata(out).preprocessing).max_cost == pytest.approx(want)
+    assert main(["calibrate-cost", "--model", str(pilot_onnx), "--runs", str(tmp_path / "run")]) == 0
+    text = capsys.readouterr().out  # default rule: at most 5% of the wrong frames accepted; nothing written
+    assert f"{false_accept_threshold(cost, good, 0.05):.4f}" in text and "false_accept" in text
