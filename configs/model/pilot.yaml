@@ -12,8 +12,9 @@ net:
     # (height, width) of the traced export; the ONNX graph is dynamic in both.
     export_size: [192, 256]
     # Encoder input: dataset (fixed ImageNet mean/std) or per_image (each image's channel means and
-    # contrast, clipped at +-input_clip): per_image gives fog and night frames a clear day's contrast.
-    input_norm: dataset
+    # contrast, clipped at +-input_clip): per_image gives fog and night frames a clear day's contrast
+    # (SynthCity-6-like R@5m5deg 0.776 -> 0.827 at the same budget, docs/localization.md).
+    input_norm: per_image
     input_clip: 5.0
   lm:
     _target_: models.lm.JNGO

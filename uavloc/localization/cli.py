@@ -74,7 +74,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     rule = p.add_mutually_exclusive_group()
     rule.add_argument(
         "--false-accept", type=float, default=None,
-        help="share of wrong frames that may be accepted (the default rule, 0.05)",
+        help="share of the wrong frames that may be accepted (instead of --precision)",
     )  # fmt: skip
     rule.add_argument(
         "--precision", type=float, default=None, help="share of accepted frames that must be right"
@@ -140,12 +140,12 @@ def _calibrate_cost(args: argparse.Namespace) -> int:
 
     current = LocalizerConfig.from_model(read_metadata(args.model).preprocessing).max_cost
     samples = read_flight_costs(args.runs, args.good_m, args.good_deg)
-    if args.precision is not None:
-        rule = {"precision": args.precision}
-        chosen = acceptance_threshold(samples.cost, samples.good, args.precision)
+    if args.false_accept is not None:
+        rule = {"false_accept": args.false_accept}
+        chosen = false_accept_threshold(samples.cost, samples.good, args.false_accept)
     else:
-        rule = {"false_accept": 0.05 if args.false_accept is None else args.false_accept}
-        chosen = false_accept_threshold(samples.cost, samples.good, rule["false_accept"])
+        rule = {"precision": 0.95 if args.precision is None else args.precision}
+        chosen = acceptance_threshold(samples.cost, samples.good, rule["precision"])
     grid = sorted({round(float(q), 3) for q in np.quantile(samples.cost, np.linspace(0.1, 1.0, 10))}
                   | {round(current, 3), round(chosen, 3)})  # fmt: skip
     print(threshold_table(samples, grid))

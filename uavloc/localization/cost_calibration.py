@@ -94,8 +94,9 @@ def acceptance_threshold(cost: np.ndarray, good: np.ndarray, precision: float = 
 def false_accept_threshold(cost: np.ndarray, good: np.ndarray, rate: float = 0.05) -> float:
     """The largest cost ``t`` that lets at most ``rate`` of the wrong frames through (cost <= t).
 
-    The tracker's asymmetric risk: a wrong frame accepted feeds the motion model and can carry the
-    track away for good, a right frame rejected only costs one prediction. 0.0 when no threshold
+    Puts the tracker's asymmetric risk first (a wrong frame accepted feeds the motion model, a right
+    one rejected costs one prediction), but on SynthCity-6-like flights it rejected every night frame
+    and scored below the precision rule (docs/localization.md). 0.0 when no threshold
     lets through few enough (only possible for rate < 1 / wrong frames with ties at the lowest cost).
     """
     if not 0.0 <= rate < 1.0:

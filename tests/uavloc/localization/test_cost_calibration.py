@@ -155,5 +155,9 @@ def test_cli_prints_the_table_and_writes_the_model(pilot_onnx, tmp_path, capsys)
     assert f"{want:.4f}" in text and "| max_cost |" in text
     assert LocalizerConfig.from_model(read_metadata(out).preprocessing).max_cost == pytest.approx(want)
     assert main(["calibrate-cost", "--model", str(pilot_onnx), "--runs", str(tmp_path / "run")]) == 0
-    text = capsys.readouterr().out  # default rule: at most 5% of the wrong frames accepted; nothing written
+    text = capsys.readouterr().out  # default rule: precision 0.95; nothing written without --out
+    assert f"{acceptance_threshold(cost, good, 0.95):.4f}" in text and "'precision': 0.95" in text
+    assert main(["calibrate-cost", "--model", str(pilot_onnx), "--runs", str(tmp_path / "run"),
+                 "--false-accept", "0.05"]) == 0  # fmt: skip
+    text = capsys.readouterr().out
     assert f"{false_accept_threshold(cost, good, 0.05):.4f}" in text and "false_accept" in text
