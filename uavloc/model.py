@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -108,6 +109,16 @@ def read_metadata(path: str | os.PathLike) -> ModelMetadata:
             f"{path}: not a readable ONNX file ({type(exc).__name__}); re-export it"
         ) from exc
     return ModelMetadata.from_props({p.key: p.value for p in proto.metadata_props}, source=str(path))
+
+
+def update_preprocessing(proto: Any, updates: dict[str, Any], source: str) -> None:
+    """Merge ``updates`` into the ``uavloc.preprocessing`` metadata of an in-memory ONNX ``proto``
+    (the rest of the metadata is kept as exported); ``source`` names the file in the error."""
+    for prop in proto.metadata_props:
+        if prop.key == "uavloc.preprocessing":
+            prop.value = json.dumps({**json.loads(prop.value), **updates}, sort_keys=True)
+            return
+    raise ModelFileError(f"{source}: no uavloc metadata; export it with `python -m export`")
 
 
 def load(

@@ -9,7 +9,6 @@ result against the float model and writes atomically.
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 from collections.abc import Iterable, Sequence
@@ -19,7 +18,7 @@ import numpy as np
 
 from uavloc.errors import DataError, InputError, ModelFileError
 from uavloc.localization.extractor import network_input
-from uavloc.model import read_metadata
+from uavloc.model import read_metadata, update_preprocessing
 
 QUANTIZABLE_FAMILIES = ("pilot",)
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -151,14 +150,5 @@ def _record(path: Path, info: dict) -> None:
     import onnx
 
     proto = onnx.load(str(path))
-    for prop in proto.metadata_props:
-        if prop.key == "uavloc.preprocessing":
-            pre = json.loads(prop.value)
-            pre["quantization"] = info
-            prop.value = json.dumps(pre, sort_keys=True)
-            break
-    else:
-        raise ModelFileError(
-            f"{path}: the quantiser dropped the uavloc metadata; cannot record the quantisation"
-        )
+    update_preprocessing(proto, {"quantization": info}, f"{path} (the quantiser's output)")
     onnx.save(proto, str(path))

@@ -14,20 +14,6 @@ from uavloc.quantize import calibration_images, feature_agreement, quantize_mode
 
 
 @pytest.fixture(scope="module")
-def pilot_onnx(tmp_path_factory) -> Path:
-    import torch
-
-    from export.onnx_export import export_onnx
-    from models.mobileone_unet import MobileOneUNet
-
-    torch.manual_seed(0)
-    net = MobileOneUNet(decoder_channels=(32, 16, 16), feature_dim=8, export_size=(48, 64))
-    path = tmp_path_factory.mktemp("pilot") / "pilot.onnx"
-    export_onnx(net, path, dynamo=False)
-    return path
-
-
-@pytest.fixture(scope="module")
 def aerial_folder(tmp_path_factory, shared_data) -> Path:
     """Crops of the real Brighton orthophoto, as a folder of frames."""
     ortho = cv2.imread(str(shared_data / "nodeodm_brighton" / "odm_orthophoto.tif"), cv2.IMREAD_COLOR)

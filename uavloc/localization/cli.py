@@ -77,8 +77,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="share of the wrong frames that may be accepted (instead of --precision)",
     )  # fmt: skip
     rule.add_argument(
-        "--precision", type=float, default=None, help="share of accepted frames that must be right"
-    )
+        "--precision", type=float, default=None,
+        help="share of the accepted frames that must be right (the default rule, 0.95)",
+    )  # fmt: skip
     p.add_argument("--good-m", type=float, default=5.0, help="a frame is right within this translation error")
     p.add_argument("--good-deg", type=float, default=5.0, help="... and this rotation error")
     p.add_argument("--out", default=None, help="write the model with this max_cost here (may be --model)")

@@ -13,10 +13,7 @@ decides it, and it travels in the model file's metadata (``preprocessing.max_cos
 from __future__ import annotations
 
 import csv
-import json
 import math
-import os
-import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from uavloc.errors import DataError, InputError, ModelFileError
-from uavloc.model import read_metadata
+from uavloc.io_atomic import write_bytes_atomic
+from uavloc.model import read_metadata, update_preprocessing
 
 CALIBRATABLE_FAMILIES = ("pilot",)
 
@@ -44,9 +42,9 @@ def read_flight_costs(runs: Iterable[str | Path], good_m: float = 5.0, good_deg:
     Frames without a finite cost (nothing solved) carry no information about the threshold and are
     skipped; a folder without ground-truth errors is refused, since correctness cannot be judged.
     """
+    runs = [Path(r) for r in runs]
     costs, good, n_seq = [], [], 0
     for run in runs:
-        run = Path(run)
         files = sorted(run.glob("*/frames.csv")) + (
             [run / "frames.csv"] if (run / "frames.csv").is_file() else []
         )
@@ -147,22 +145,6 @@ def write_max_cost(model: str | Path, out: str | Path, max_cost: float, info: di
     if not (math.isfinite(max_cost) and max_cost >= 0):
         raise InputError(f"max_cost must be finite and >= 0, got {max_cost}")
     proto = onnx.load(str(model))
-    for prop in proto.metadata_props:
-        if prop.key == "uavloc.preprocessing":
-            pre = json.loads(prop.value)
-            pre["max_cost"] = float(max_cost)
-            pre["cost_calibration"] = info
-            prop.value = json.dumps(pre, sort_keys=True)
-            break
-    else:
-        raise ModelFileError(f"{model}: no uavloc metadata; export it with `python -m export`")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        onnx.save(proto, tmp)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    update_preprocessing(proto, {"max_cost": float(max_cost), "cost_calibration": info}, str(model))
+    write_bytes_atomic(out, proto.SerializeToString())
     return out

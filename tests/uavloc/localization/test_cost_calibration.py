@@ -20,20 +20,6 @@ from uavloc.localization.localizer import LocalizerConfig
 from uavloc.model import read_metadata
 
 
-@pytest.fixture(scope="module")
-def pilot_onnx(tmp_path_factory) -> Path:
-    import torch
-
-    from export.onnx_export import export_onnx
-    from models.mobileone_unet import MobileOneUNet
-
-    torch.manual_seed(0)
-    net = MobileOneUNet(decoder_channels=(16, 16, 8), feature_dim=8, export_size=(48, 64))
-    path = tmp_path_factory.mktemp("pilot") / "pilot.onnx"
-    export_onnx(net, path, dynamo=False)
-    return path
-
-
 def _brute_force(cost: np.ndarray, good: np.ndarray, precision: float) -> float:
     best = 0.0
     for t in np.unique(cost):
