@@ -110,9 +110,9 @@ def default_anisotropy(gl_renderer: str) -> float:
     """8 on a GPU driver, 1 (off) on Mesa's software rasterisers.
 
     Why off there: llvmpipe's anisotropic texture filter (Mesa 22.3.6 on this project's machines) spends
-    minutes on some views: one 32k-triangle terrain tile of a SynthCity-like map, seen straight down from
-    500 m, took 120 s with any anisotropy above 1 and 34 ms without, a pose away from views that took
-    40 ms. A tracker waiting for that reference gives up (``FlightConfig.render_timeout_s``) and the
+    minutes on some views (one 32k-triangle terrain tile of a SynthCity-like map, seen straight down from
+    500 m): 129-143 s with anisotropy 2 or 8 and 51 ms with 1, where a neighbouring view takes 51-55 ms
+    either way (benchmarks/render_anisotropy_stall.py on the 2-core Xeon). A tracker waiting for that reference gives up (``FlightConfig.render_timeout_s``) and the
     flight stops. Off costs a little sharpness at grazing angles, which near-nadir aerial views rarely have.
     """
     name = gl_renderer.lower()
