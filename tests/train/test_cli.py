@@ -251,6 +251,14 @@ def test_pilot_train_eval_with_baselines_and_export(tmp_path, tiny_world_root):
     summary = json.loads((tmp_path / "fly" / "summary.json").read_text())
     assert summary["frames"] == len(written) and "median_translation_m" in summary
     assert len((tmp_path / "fly" / "frames.csv").read_text().splitlines()) == len(written) + 1
+    import csv
+
+    with open(tmp_path / "fly" / "frames.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:  # an accepted row's pose is the optimiser's answer: both errors agree
+        assert int(r["agreement"]) >= (1 if r["solve_error_translation_m"] else 0)
+        if r["accepted"] == "1":
+            assert r["solve_error_translation_m"] == r["error_translation_m"]
     wrong = run_module("uavloc", "localize", "--model", str(tmp_path / "missing.onnx"), "--sequence", str(seq),
                        "--out", str(tmp_path / "x"))  # fmt: skip
     assert wrong.returncode == 2 and wrong.stderr.count("\n") == 1 and "missing.onnx" in wrong.stderr

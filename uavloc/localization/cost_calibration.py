@@ -58,13 +58,17 @@ def read_flight_costs(runs: Iterable[str | Path], good_m: float = 5.0, good_deg:
                     f"{f}: no error columns (the flight had no ground truth); calibrate on flights with poses"
                 )
             n_seq += 1
+            # The optimiser's own answer where the run recorded it: a rejected frame's row pose is the
+            # motion prediction, which says nothing about whether its cost belonged to a right solve.
+            prefix = "solve_error_" if rows and "solve_error_translation_m" in rows[0] else "error_"
             for r in rows:
                 c = float(r["cost"]) if r["cost"] not in ("", None) else math.inf
-                if not math.isfinite(c):
+                if not math.isfinite(c) or r[prefix + "translation_m"] in ("", None):
                     continue
                 costs.append(c)
                 good.append(
-                    float(r["error_translation_m"]) <= good_m and float(r["error_rotation_deg"]) <= good_deg
+                    float(r[prefix + "translation_m"]) <= good_m
+                    and float(r[prefix + "rotation_deg"]) <= good_deg
                 )
     if not costs:
         raise DataError(f"no solved frames under {[str(r) for r in runs]}; nothing to calibrate on")

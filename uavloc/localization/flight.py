@@ -47,8 +47,21 @@ class FlightConfig:
 
     lag: int = 2  # frames between the estimate a reference is rendered from and its query
     queue_size: int = 2  # rendered references waiting for the localiser
-    max_jump_m: float = 30.0  # reject an estimate this far from the prediction (per second of gap, +)
-    max_jump_deg: float = 20.0
+    # While tracking, a solution further than this from the motion prediction is not taken (the
+    # lowest-cost one within it is; none within it is a rejection). The bound grows with the time
+    # since the last accepted frame: at 30 fps the constant-velocity prediction of a right track is
+    # within centimetres, so what moves a track 10 m / 5 deg in one frame is a wrong basin (measured
+    # on a night flight: 12 m / 6 deg per frame of drift, every frame accepted under a fixed 30 m).
+    max_jump_m: float = 8.0
+    max_jump_deg: float = 4.0
+    max_jump_m_per_s: float = 30.0
+    max_jump_deg_per_s: float = 30.0
+    # Error bound of the cold-start prior (``T_init``: a GNSS fix and a compass): until a frame is
+    # accepted, a solution further than this from it is not taken, however low its cost (about 4
+    # sigma of the default 5 m / 2 deg prior). A wide search also finds wrong basins that fog or
+    # night render cheaper than the right one; the prior rules them out.
+    init_gate_m: float = 20.0
+    init_gate_deg: float = 8.0
     lost_after: int = 5  # consecutive rejections that count as one tracking loss
     render_timeout_s: float = 60.0  # a render slower than this is reported as failed, never awaited forever
     default_fps: float = 10.0  # frame rate assumed when the sequence has no timestamps
@@ -118,6 +131,9 @@ class FrameRow:
     targets_enu: np.ndarray | None = None  # [T,3], NaN where not lifted
     target_reasons: list[str] = field(default_factory=list)
     published_s: float = float("nan")  # time.perf_counter() when the row came out (steady-state frame rate)
+    T_solved: np.ndarray | None = None  # the optimiser's answer, accepted or not (None: nothing solved)
+    prior_cost: float = float("nan")  # cost at the prediction before any step (see FrameEstimate)
+    agreement: int = 0
 
 
 @dataclass
@@ -408,14 +424,17 @@ class FlightTracker:
             return FrameRow(**base, T_cw=T_pred, accepted=False, reason=ref.error, cost=np.inf, valid_fraction=0.0,
                             T_ref=ref.T_ref)  # fmt: skip
         t1 = time.perf_counter()
-        est = self.localizer.solve(query.pyramid, ref.prepared, T_pred, wide)
+        if motion.ready:
+            gap = max(0.0, frame.timestamp - motion.last_time)
+            gate = (
+                cfg.max_jump_m + cfg.max_jump_m_per_s * gap,
+                cfg.max_jump_deg + cfg.max_jump_deg_per_s * gap,
+            )
+        else:
+            gate = (cfg.init_gate_m, cfg.init_gate_deg)
+        est = self.localizer.solve(query.pyramid, ref.prepared, T_pred, wide, gate)
         t2 = time.perf_counter()
         reason = est.reason
-        if est.accepted and motion.ready:
-            jump = float(np.linalg.norm(_centre(est.T_cw) - _centre(T_pred)))
-            turn = _rotation_deg(est.T_cw, T_pred)
-            if jump > cfg.max_jump_m or turn > cfg.max_jump_deg:
-                reason = f"jump of {jump:.1f} m / {turn:.1f} deg from the motion prediction"
         accepted = not reason
         T_out = est.T_cw if accepted else T_pred
         lifted = {}
@@ -431,6 +450,9 @@ class FlightTracker:
             valid_fraction=est.valid_fraction,
             timings_ms={"lm_ms": (t2 - t1) * 1e3, "targets_ms": (t3 - t2) * 1e3},
             T_ref=ref.T_ref,
+            T_solved=est.T_cw,
+            prior_cost=est.prior_cost,
+            agreement=est.agreement,
             **lifted,
         )
 

@@ -9,7 +9,7 @@ the 2x6 projection-pose Jacobian, solve the damped 6x6 systems, update ``T <- Ex
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -135,6 +135,7 @@ class JNGOResult:
     hypotheses: np.ndarray  # [K,4,4]
     hypothesis_cost: np.ndarray  # [K]
     valid_fraction: float
+    admissible: bool = True  # False: no hypothesis passed ``admissible``; T_cw is the lowest cost anyway
 
 
 class JNGO:
@@ -243,8 +244,19 @@ class JNGO:
         H, g = self.normal_equations(level, anchors, T)
         return se3_exp(self.solve(H, g)) @ T
 
-    def run(self, levels: Sequence[LevelMaps], anchors: np.ndarray, T_init: np.ndarray) -> JNGOResult:
-        """Refine hypotheses ``T_init`` [M,4,4] (re-centred world frame) over coarse-to-fine ``levels``."""
+    def run(
+        self,
+        levels: Sequence[LevelMaps],
+        anchors: np.ndarray,
+        T_init: np.ndarray,
+        admissible: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> JNGOResult:
+        """Refine hypotheses ``T_init`` [M,4,4] (re-centred world frame) over coarse-to-fine ``levels``.
+
+        ``admissible(T) -> bool [M]`` (e.g. within the prior's gate) ranks inadmissible hypotheses
+        after every admissible one when the coarse level prunes to ``keep_top_k``, and the answer is
+        the lowest-cost admissible one: a wrong basin that the prior rules out cannot win on cost.
+        """
         if len(levels) != len(self.iterations):
             raise InputError(f"{len(levels)} pyramid levels but iterations={self.iterations}")
         T = np.asarray(T_init, dtype=np.float64)
@@ -255,7 +267,10 @@ class JNGO:
                 T = self.step(level, anchors, T)
             if index == 0 and len(T) > self.keep_top_k:
                 cost, _ = self.cost(level, anchors, T)
+                if admissible is not None:
+                    cost = np.where(admissible(T), cost, cost + 1e6)  # finite: still ranked among themselves
                 T = T[np.argsort(cost, kind="stable")[: self.keep_top_k]]
         cost, fraction = self.cost(levels[-1], anchors, T)
-        best = int(np.argmin(cost))
-        return JNGOResult(T[best], float(cost[best]), T, cost, float(fraction[best]))
+        ok = np.ones(len(T), bool) if admissible is None else np.asarray(admissible(T), bool)
+        best = int(np.argmin(np.where(ok, cost, np.inf))) if ok.any() else int(np.argmin(cost))
+        return JNGOResult(T[best], float(cost[best]), T, cost, float(fraction[best]), bool(ok.any()))

@@ -17,6 +17,7 @@ from uavloc.localization.extractor import Pyramid
 from uavloc.localization.jngo import JNGO, LevelMaps, sample_maps
 from uavloc.localization.sampling import (
     gradient_magnitude,
+    prior_gate,
     recenter_pose,
     rotation_aware_hypotheses,
     sample_anchors,
@@ -104,6 +105,8 @@ class FrameEstimate:
     n_anchors: int = 0
     n_hypotheses: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
+    prior_cost: float = float("nan")  # the same cost at the prior, before any step
+    agreement: int = 0  # kept hypotheses that ended within 1 m / 1 deg of the answer (itself included)
 
 
 @dataclass
@@ -172,9 +175,18 @@ class FrameLocalizer:
         return PreparedReference(T_ref, origin, anchors.astype(np.float32), levels)
 
     def solve(
-        self, query: Pyramid, prepared: PreparedReference, T_prior: np.ndarray, wide: bool = False
+        self,
+        query: Pyramid,
+        prepared: PreparedReference,
+        T_prior: np.ndarray,
+        wide: bool = False,
+        gate: tuple[float, float] | None = None,
     ) -> FrameEstimate:
-        """Pose of the query against a prepared reference, starting around ``T_prior``."""
+        """Pose of the query against a prepared reference, starting around ``T_prior``.
+
+        ``gate = (metres, degrees)``: only a pose whose camera centre and rotation are this close to
+        ``T_prior`` may be the answer (the prior's error bound); none within it is a rejection.
+        """
         cfg = self.config
         if len(query) != len(self.strides):
             raise InputError(f"pyramids need {len(self.strides)} levels, got {len(query)}")
@@ -187,10 +199,13 @@ class FrameLocalizer:
         levels = [
             LevelMaps(fq, cq, f_ref, c_ref, k) for (fq, cq), (f_ref, c_ref, k) in zip(query, prepared.levels)
         ]
-        result = self.lm.run(levels, prepared.anchors, T_init)
+        admissible = None if gate is None else prior_gate(recenter_pose(T_prior, origin), *gate)
+        result = self.lm.run(levels, prepared.anchors, T_init, admissible)
         T_cw = uncenter_pose(result.T_cw, origin)
         reason = ""
-        if not np.isfinite(result.cost):
+        if not result.admissible:
+            reason = f"no solution within {gate[0]:g} m / {gate[1]:g} deg of the prior pose"
+        elif not np.isfinite(result.cost):
             reason = "too few anchors project into the query"
         elif result.valid_fraction < cfg.min_accept_fraction:
             reason = f"only {result.valid_fraction:.0%} of anchors inside the query"
@@ -198,9 +213,12 @@ class FrameLocalizer:
             reason = f"cost {result.cost:.3f} > max_cost {cfg.max_cost:g}"
         if not np.all(np.isfinite(T_cw)):
             T_cw, reason = T_prior, "non-finite pose from the optimiser"
+        prior_cost = self.lm.cost(levels[-1], prepared.anchors, recenter_pose(T_prior, origin)[None])[0]
+        agreement = int(prior_gate(result.T_cw, 1.0, 1.0)(result.hypotheses).sum())
         return FrameEstimate(
-            T_cw, result.cost, result.valid_fraction, not reason, reason, len(prepared.anchors), len(T_init)
-        )
+            T_cw, result.cost, result.valid_fraction, not reason, reason, len(prepared.anchors), len(T_init),
+            prior_cost=float(prior_cost[0]), agreement=agreement,
+        )  # fmt: skip
 
     def localize(
         self,

@@ -16,6 +16,10 @@ from uavloc.sequence.poses import pose_line
 
 FRAME_COLUMNS = ["name", "timestamp", "accepted", "reason", "cost", "valid_fraction", "wide_search",
                  "render_ms", "extract_ref_ms", "extract_query_ms", "lm_ms", "targets_ms", "wait_ms", "latency_ms"]  # fmt: skip
+TIMING_COLUMNS = FRAME_COLUMNS[7:]
+# What the acceptance test could use besides the cost: the cost at the prediction before any step,
+# and how many kept hypotheses agree with the answer (see FrameEstimate).
+SOLVE_COLUMNS = ["prior_cost", "agreement"]
 
 
 def trajectory_lines(result) -> str:
@@ -25,25 +29,40 @@ def trajectory_lines(result) -> str:
 
 def frames_csv(result) -> str:
     buf = io.StringIO()
-    columns = list(FRAME_COLUMNS)
-    errors = None
+    columns = FRAME_COLUMNS + SOLVE_COLUMNS
+    errors = solved = None
     if result.truth_T_cw is not None and result.rows:
-        errors = pose_errors(np.stack([r.T_cw for r in result.rows]), result.truth_T_cw[: len(result.rows)])
-        columns += ["error_translation_m", "error_rotation_deg", "error_yaw_deg"]
+        truth = result.truth_T_cw[: len(result.rows)]
+        errors = pose_errors(np.stack([r.T_cw for r in result.rows]), truth)
+        # the optimiser's answer even where it was rejected (the row's pose is then the prediction):
+        # what `uavloc calibrate-cost` judges a threshold by
+        solved_T = np.stack(
+            [r.T_solved if r.T_solved is not None else np.full((4, 4), np.nan) for r in result.rows]
+        )
+        solved = pose_errors(solved_T, truth)
+        columns += ["error_translation_m", "error_rotation_deg", "error_yaw_deg",
+                    "solve_error_translation_m", "solve_error_rotation_deg"]  # fmt: skip
     writer = csv.writer(buf)
     writer.writerow(columns)
     for i, r in enumerate(result.rows):
         t = r.timings_ms
         row = [r.name, f"{r.timestamp:.6f}", int(r.accepted), r.reason, f"{r.cost:.6g}", f"{r.valid_fraction:.4f}",
-               int(r.wide_search)] + [f"{t[k]:.3f}" if k in t else "" for k in FRAME_COLUMNS[7:]]  # fmt: skip
+               int(r.wide_search)] + [f"{t[k]:.3f}" if k in t else "" for k in TIMING_COLUMNS]  # fmt: skip
+        row += [f"{r.prior_cost:.6g}", int(r.agreement)]
         if errors is not None:
             row += [
                 f"{errors['translation_m'][i]:.4f}",
                 f"{errors['rotation_deg'][i]:.4f}",
                 f"{errors['yaw_deg'][i]:.4f}",
+                _number(solved["translation_m"][i]),
+                _number(solved["rotation_deg"][i]),
             ]
         writer.writerow(row)
     return buf.getvalue()
+
+
+def _number(x: float) -> str:
+    return f"{x:.4f}" if math.isfinite(x) else ""
 
 
 def targets_csv(result) -> str:

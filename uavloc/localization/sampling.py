@@ -5,7 +5,7 @@ Tests hold these equal to the torch versions; the runtime cannot import torch.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -100,3 +100,18 @@ def uncenter_pose(T_recentred: np.ndarray, origin: np.ndarray) -> np.ndarray:
     T = np.array(T_recentred, dtype=np.float64, copy=True)
     T[..., :3, 3] = T[..., :3, 3] - np.einsum("...ij,j->...i", T[..., :3, :3], origin)
     return T
+
+
+def prior_gate(T_prior: np.ndarray, max_m: float, max_deg: float) -> Callable[[np.ndarray], np.ndarray]:
+    """``admissible(T [M,4,4]) -> bool [M]``: camera centre within ``max_m`` and rotation within
+    ``max_deg`` of ``T_prior`` (both in the same, possibly re-centred, world frame)."""
+    centre = -T_prior[:3, :3].T @ T_prior[:3, 3]
+    cos_min = np.cos(np.radians(max_deg))
+
+    def admissible(T: np.ndarray) -> np.ndarray:
+        R = T[:, :3, :3]
+        centres = -np.einsum("mji,mj->mi", R, T[:, :3, 3])
+        cos = (np.einsum("mij,ij->m", R, T_prior[:3, :3]) - 1.0) / 2.0  # trace(R R_prior^T)
+        return (np.linalg.norm(centres - centre, axis=1) <= max_m) & (cos >= cos_min)
+
+    return admissible

@@ -98,6 +98,19 @@ def test_flight_costs_are_read_from_evaluate_folders(tmp_path):
         read_flight_costs([tmp_path / "empty_missing"])
 
 
+def test_the_solvers_own_error_judges_a_rejected_frame(tmp_path):
+    folder = tmp_path / "run" / "seq"
+    folder.mkdir(parents=True)
+    # frame 1 was rejected: its row pose (the prediction) is 9 m off, but the solve was right
+    (folder / "frames.csv").write_text(
+        "name,accepted,cost,error_translation_m,error_rotation_deg,solve_error_translation_m,solve_error_rotation_deg\n"
+        "00000.png,1,0.1,1.0,0.5,1.0,0.5\n00001.png,0,0.5,9.0,0.5,2.0,0.5\n00002.png,0,0.6,9.0,0.5,,\n"
+    )
+    samples = read_flight_costs([tmp_path / "run"])
+    assert samples.cost.tolist() == [0.1, 0.5]  # nothing solved in frame 2
+    assert samples.good.tolist() == [True, True]
+
+
 def test_written_threshold_is_what_the_runtime_uses(pilot_onnx, tmp_path):
     before = read_metadata(pilot_onnx)
     assert LocalizerConfig.from_model(before.preprocessing).max_cost == LocalizerConfig.max_cost

@@ -71,3 +71,34 @@ def test_bad_inputs(problem):
         JNGO().run(np_levels, anchors[0].numpy(), bad)
     with pytest.raises(InputError):
         JNGO(damping=0.0)
+
+
+def test_admissible_keeps_the_answer_out_of_a_ruled_out_basin(problem):
+    _, np_levels, anchors, hyps, _ = problem
+    a, T0 = anchors[0].numpy(), hyps[0].numpy()
+    # One iteration per level and no pruning: the hypotheses have not merged and their costs differ.
+    lm = JNGO(iterations=(1, 1, 1), robust="cauchy", robust_scale=0.3, keep_top_k=len(T0))
+    free = lm.run(np_levels, a, T0)
+    assert free.admissible
+    order = np.argsort(free.hypothesis_cost)
+    assert free.hypothesis_cost[order[0]] < free.hypothesis_cost[order[1]]
+    not_best = lambda T: np.abs(T - free.T_cw).max(axis=(1, 2)) > 1e-9  # noqa: E731
+    ruled_out = lm.run(np_levels, a, T0, admissible=not_best)
+    assert ruled_out.admissible
+    np.testing.assert_allclose(ruled_out.T_cw, free.hypotheses[order[1]])  # the runner-up answers
+    # Pruning to 2 after the coarse level keeps an admissible hypothesis that ranks 5th on cost.
+    coarse_only = dict(iterations=(1, 0, 0), robust="cauchy", robust_scale=0.3)
+    unpruned = JNGO(keep_top_k=len(T0), **coarse_only).run(np_levels, a, T0)
+    target = unpruned.hypotheses[3]
+    assert np.sum(unpruned.hypothesis_cost < unpruned.hypothesis_cost[3]) >= 2  # pruned without a gate
+
+    def near_target(T):
+        cos = (np.einsum("mij,ij->m", T[:, :3, :3], target[:3, :3]) - 1) / 2
+        return (cos > np.cos(np.radians(0.1))) & (np.linalg.norm(T[:, :3, 3] - target[:3, 3], axis=1) < 1e-3)
+
+    kept = JNGO(keep_top_k=2, **coarse_only).run(np_levels, a, T0, admissible=near_target)
+    assert kept.admissible
+    np.testing.assert_allclose(kept.T_cw, target)
+    none = lm.run(np_levels, a, T0, admissible=lambda T: np.zeros(len(T), bool))
+    assert not none.admissible
+    np.testing.assert_allclose(none.T_cw, free.T_cw)  # still the lowest cost, flagged

@@ -54,3 +54,39 @@ def test_recentring_keeps_projections_and_inverts():
         Tc[:3, :3] @ (X - origin)[0] + Tc[:3, 3], T[:3, :3] @ X[0] + T[:3, 3], atol=1e-6
     )
     np.testing.assert_allclose(uncenter_pose(Tc, origin), T, atol=1e-9)
+
+
+def test_prior_gate_matches_an_independent_distance_and_angle():
+    from scipy.spatial.transform import Rotation
+
+    from uavloc.localization.sampling import prior_gate
+
+    rng = np.random.default_rng(4)
+    T_prior = np.eye(4)
+    T_prior[:3, :3] = Rotation.random(random_state=1).as_matrix()
+    T_prior[:3, 3] = rng.normal(0, 100, 3)
+    T = np.repeat(T_prior[None], 400, 0)
+    T[:, :3, :3] = (
+        Rotation.from_rotvec(np.radians(rng.uniform(0, 16, (400, 1))) * _unit(rng, 400)).as_matrix()
+        @ T_prior[:3, :3]
+    )
+    c = np.linalg.inv(T_prior)[:3, 3] + rng.normal(0, 15, (400, 3))  # camera centres around the prior's
+    T[:, :3, 3] = -np.einsum("mij,mj->mi", T[:, :3, :3], c)
+    centres = np.linalg.inv(T)[:, :3, 3]
+    dist = np.linalg.norm(centres - np.linalg.inv(T_prior)[:3, 3], axis=1)
+    angle = np.degrees(
+        (Rotation.from_matrix(T[:, :3, :3]) * Rotation.from_matrix(T_prior[:3, :3]).inv()).magnitude()
+    )
+    expected = (dist <= 20.0) & (angle <= 8.0)
+    assert 20 < expected.sum() < 380
+    np.testing.assert_array_equal(prior_gate(T_prior, 20.0, 8.0)(T), expected)
+    # the same answer in a re-centred world frame (the solver's)
+    origin = rng.normal(0, 1e3, 3)
+    np.testing.assert_array_equal(
+        prior_gate(recenter_pose(T_prior, origin), 20.0, 8.0)(recenter_pose(T, origin)), expected
+    )
+
+
+def _unit(rng, n):
+    v = rng.normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
