@@ -48,14 +48,12 @@ class FlightConfig:
     lag: int = 2  # frames between the estimate a reference is rendered from and its query
     queue_size: int = 2  # rendered references waiting for the localiser
     # While tracking, a solution further than this from the motion prediction is not taken (the
-    # lowest-cost one within it is; none within it is a rejection). The bound grows with the time
-    # since the last accepted frame: at 30 fps the constant-velocity prediction of a right track is
-    # within centimetres, so what moves a track 10 m / 5 deg in one frame is a wrong basin (measured
-    # on a night flight: 12 m / 6 deg per frame of drift, every frame accepted under a fixed 30 m).
-    max_jump_m: float = 8.0
-    max_jump_deg: float = 4.0
-    max_jump_m_per_s: float = 30.0
-    max_jump_deg_per_s: float = 30.0
+    # lowest-cost one within it is; none within it is a rejection). Not tighter: the prediction
+    # extrapolates a velocity from two noisy estimates 33 ms apart, so at 500 m it is metres off on
+    # a right track (measured: a bound of 8 m / 4 deg + 30 per second since the last accepted frame
+    # rejected right solves and lost clear flights; iowa_grid held-out R@5m5deg 0.81 -> 0.46).
+    max_jump_m: float = 30.0
+    max_jump_deg: float = 20.0
     # Error bound of the cold-start prior (``T_init``: a GNSS fix and a compass): until a frame is
     # accepted, a solution further than this from it is not taken, however low its cost (about 4
     # sigma of the default 5 m / 2 deg prior). A wide search also finds wrong basins that fog or
@@ -424,14 +422,7 @@ class FlightTracker:
             return FrameRow(**base, T_cw=T_pred, accepted=False, reason=ref.error, cost=np.inf, valid_fraction=0.0,
                             T_ref=ref.T_ref)  # fmt: skip
         t1 = time.perf_counter()
-        if motion.ready:
-            gap = max(0.0, frame.timestamp - motion.last_time)
-            gate = (
-                cfg.max_jump_m + cfg.max_jump_m_per_s * gap,
-                cfg.max_jump_deg + cfg.max_jump_deg_per_s * gap,
-            )
-        else:
-            gate = (cfg.init_gate_m, cfg.init_gate_deg)
+        gate = (cfg.max_jump_m, cfg.max_jump_deg) if motion.ready else (cfg.init_gate_m, cfg.init_gate_deg)
         est = self.localizer.solve(query.pyramid, ref.prepared, T_pred, wide, gate)
         t2 = time.perf_counter()
         reason = est.reason

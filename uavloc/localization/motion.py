@@ -44,13 +44,6 @@ class ConstantVelocity:
     def ready(self) -> bool:
         return self._T is not None
 
-    @property
-    def last_time(self) -> float:
-        """Time of the last accepted pose; raises if none was added yet."""
-        if self._t is None:
-            raise RuntimeError("ConstantVelocity.last_time before any update")
-        return self._t[1]
-
     def predict(self, t: float) -> np.ndarray:
         """Pose extrapolated to ``t``; raises if no pose was added yet."""
         if self._T is None or self._t is None:

@@ -224,7 +224,7 @@ def test_a_teleport_is_rejected_not_followed(flight, terrain_scene):
     assert not rows[4].accepted
     err = pose_errors(rows[4].T_cw[None], poses[4:5])["translation_m"][0]
     assert err < 10.0  # it kept the motion prediction
-    assert "no solution within 18 m / 7 deg" in rows[4].reason  # 15 m / 4 deg + 30 per s x 0.1 s
+    assert "no solution within 15 m / 20 deg" in rows[4].reason
     assert rows[4].T_solved is not None  # the optimiser's (rejected) answer is still reported
 
 
