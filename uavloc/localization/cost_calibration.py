@@ -34,6 +34,9 @@ class CostSamples:
     cost: np.ndarray  # float64 [N]
     good: np.ndarray  # bool [N]
     sequences: int
+    agreement: np.ndarray | None = (
+        None  # int [N]: kept hypotheses agreeing with the answer (None: not recorded)
+    )
 
 
 def read_flight_costs(runs: Iterable[str | Path], good_m: float = 5.0, good_deg: float = 5.0) -> CostSamples:
@@ -43,7 +46,7 @@ def read_flight_costs(runs: Iterable[str | Path], good_m: float = 5.0, good_deg:
     skipped; a folder without ground-truth errors is refused, since correctness cannot be judged.
     """
     runs = [Path(r) for r in runs]
-    costs, good, n_seq = [], [], 0
+    costs, good, agreement, n_seq = [], [], [], 0
     for run in runs:
         files = sorted(run.glob("*/frames.csv")) + (
             [run / "frames.csv"] if (run / "frames.csv").is_file() else []
@@ -66,13 +69,51 @@ def read_flight_costs(runs: Iterable[str | Path], good_m: float = 5.0, good_deg:
                 if not math.isfinite(c) or r[prefix + "translation_m"] in ("", None):
                     continue
                 costs.append(c)
+                agreement.append(int(r["agreement"]) if r.get("agreement") not in ("", None) else -1)
                 good.append(
                     float(r[prefix + "translation_m"]) <= good_m
                     and float(r[prefix + "rotation_deg"]) <= good_deg
                 )
     if not costs:
         raise DataError(f"no solved frames under {[str(r) for r in runs]}; nothing to calibrate on")
-    return CostSamples(np.asarray(costs, np.float64), np.asarray(good, bool), n_seq)
+    agree = np.asarray(agreement, np.int64)
+    return CostSamples(
+        np.asarray(costs, np.float64), np.asarray(good, bool), n_seq, agree if np.all(agree >= 0) else None
+    )
+
+
+@dataclass
+class Acceptance:
+    """A calibrated acceptance test: ``cost <= max_cost`` and ``agreement >= min_agreement``."""
+
+    max_cost: float
+    min_agreement: int
+    right_accepted: int  # right frames of the calibration flights it accepts
+    accepted: int
+
+
+def calibrate_acceptance(
+    samples: CostSamples, precision: float = 0.95, agreements: Iterable[int] = (1, 2, 3, 4)
+) -> Acceptance:
+    """Per ``min_agreement`` candidate, the precision rule's ``max_cost`` on the frames it lets through;
+    the pair that accepts the most right frames wins (ties: the smaller ``min_agreement``).
+
+    Why both: night frames that are right often cost more than a wrong fog start, but a wrong basin is
+    rarely reached by several of the kept hypotheses; requiring agreement lets the threshold rise.
+    Without recorded agreement only ``min_agreement = 1`` (the cost alone) is possible.
+    """
+    candidates = [1] if samples.agreement is None else sorted({int(a) for a in agreements} | {1})
+    best = None
+    for n in candidates:
+        through = np.ones(len(samples.cost), bool) if n <= 1 else samples.agreement >= n
+        if not through.any():
+            continue
+        t = acceptance_threshold(samples.cost[through], samples.good[through], precision)
+        accepted = through & (samples.cost <= t)
+        found = Acceptance(t, n, int((accepted & samples.good).sum()), int(accepted.sum()))
+        if best is None or found.right_accepted > best.right_accepted:
+            best = found
+    return best
 
 
 def acceptance_threshold(cost: np.ndarray, good: np.ndarray, precision: float = 0.95) -> float:
@@ -123,12 +164,14 @@ def _check(cost: np.ndarray, good: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cost, good
 
 
-def threshold_table(samples: CostSamples, thresholds: Iterable[float]) -> str:
-    """Markdown: per threshold, the share of right frames kept and of wrong frames let through."""
+def threshold_table(samples: CostSamples, thresholds: Iterable[float], min_agreement: int = 1) -> str:
+    """Markdown: per threshold, the share of right frames kept and of wrong frames let through
+    (frames with fewer than ``min_agreement`` agreeing hypotheses rejected whatever their cost)."""
     lines = ["| max_cost | right frames accepted | wrong frames accepted | precision |", "|---|---|---|---|"]
     c, g = samples.cost, samples.good
+    agreed = np.ones(len(c), bool) if min_agreement <= 1 else samples.agreement >= min_agreement
     for t in thresholds:
-        acc = c <= t
+        acc = agreed & (c <= t)
         kept = acc[g].mean() if g.any() else float("nan")
         through = acc[~g].mean() if (~g).any() else float("nan")
         prec = g[acc].mean() if acc.any() else float("nan")
@@ -136,8 +179,11 @@ def threshold_table(samples: CostSamples, thresholds: Iterable[float]) -> str:
     return "\n".join(lines)
 
 
-def write_max_cost(model: str | Path, out: str | Path, max_cost: float, info: dict) -> Path:
-    """Copy ``model`` to ``out`` (may be the same path) with ``preprocessing.max_cost`` set; atomic."""
+def write_max_cost(
+    model: str | Path, out: str | Path, max_cost: float, info: dict, min_agreement: int = 1
+) -> Path:
+    """Copy ``model`` to ``out`` (may be the same path) with ``preprocessing.max_cost`` (and
+    ``min_agreement``) set; atomic."""
     import onnx
 
     model, out = Path(model), Path(out)
@@ -149,6 +195,12 @@ def write_max_cost(model: str | Path, out: str | Path, max_cost: float, info: di
     if not (math.isfinite(max_cost) and max_cost >= 0):
         raise InputError(f"max_cost must be finite and >= 0, got {max_cost}")
     proto = onnx.load(str(model))
-    update_preprocessing(proto, {"max_cost": float(max_cost), "cost_calibration": info}, str(model))
+    if int(min_agreement) < 1:
+        raise InputError(f"min_agreement must be >= 1, got {min_agreement}")
+    update_preprocessing(
+        proto,
+        {"max_cost": float(max_cost), "min_agreement": int(min_agreement), "cost_calibration": info},
+        str(model),
+    )
     write_bytes_atomic(out, proto.SerializeToString())
     return out

@@ -57,6 +57,10 @@ class LocalizerConfig:
     # this fraction of anchors projecting into the query.
     max_cost: float = 0.42
     min_accept_fraction: float = 0.5
+    # ... and at least this many of the keep_top_k hypotheses ended within 1 m / 1 deg of the answer
+    # (1 = the answer alone; `uavloc calibrate-cost` chooses it with max_cost): a basin that several
+    # starts reach is rarely a wrong one, so a model's threshold can then be higher.
+    min_agreement: int = 1
     seed: int = 0
 
     @classmethod
@@ -211,10 +215,12 @@ class FrameLocalizer:
             reason = f"only {result.valid_fraction:.0%} of anchors inside the query"
         elif result.cost > cfg.max_cost:
             reason = f"cost {result.cost:.3f} > max_cost {cfg.max_cost:g}"
+        agreement = int(prior_gate(result.T_cw, 1.0, 1.0)(result.hypotheses).sum())
+        if not reason and agreement < cfg.min_agreement:
+            reason = f"{agreement} of {len(result.hypotheses)} kept hypotheses agree < min_agreement {cfg.min_agreement}"
         if not np.all(np.isfinite(T_cw)):
             T_cw, reason = T_prior, "non-finite pose from the optimiser"
         prior_cost = self.lm.cost(levels[-1], prepared.anchors, recenter_pose(T_prior, origin)[None])[0]
-        agreement = int(prior_gate(result.T_cw, 1.0, 1.0)(result.hypotheses).sum())
         return FrameEstimate(
             T_cw, result.cost, result.valid_fraction, not reason, reason, len(prepared.anchors), len(T_init),
             prior_cost=float(prior_cost[0]), agreement=agreement,

@@ -11,7 +11,9 @@ import pytest
 from uavloc.cli import main
 from uavloc.errors import DataError, InputError, ModelFileError
 from uavloc.localization.cost_calibration import (
+    CostSamples,
     acceptance_threshold,
+    calibrate_acceptance,
     false_accept_threshold,
     read_flight_costs,
     write_max_cost,
@@ -75,12 +77,13 @@ def test_threshold_edge_cases():
         acceptance_threshold(np.array([0.1, 0.2]), np.array([True]), 0.9)
 
 
-def _write_flight(folder: Path, costs, errors_m, errors_deg, truth: bool = True) -> None:
+def _write_flight(folder: Path, costs, errors_m, errors_deg, truth: bool = True, agreement=None) -> None:
     folder.mkdir(parents=True)
     head = "name,accepted,cost" + (",error_translation_m,error_rotation_deg" if truth else "")
-    lines = [head]
+    lines = [head + (",agreement" if agreement is not None else "")]
     for i, (c, em, ed) in enumerate(zip(costs, errors_m, errors_deg)):
-        lines.append(f"{i:05d}.png,1,{c}" + (f",{em},{ed}" if truth else ""))
+        line = f"{i:05d}.png,1,{c}" + (f",{em},{ed}" if truth else "")
+        lines.append(line + (f",{agreement[i]}" if agreement is not None else ""))
     (folder / "frames.csv").write_text("\n".join(lines) + "\n")
 
 
@@ -114,17 +117,19 @@ def test_the_solvers_own_error_judges_a_rejected_frame(tmp_path):
 def test_written_threshold_is_what_the_runtime_uses(pilot_onnx, tmp_path):
     before = read_metadata(pilot_onnx)
     assert LocalizerConfig.from_model(before.preprocessing).max_cost == LocalizerConfig.max_cost
-    out = write_max_cost(pilot_onnx, tmp_path / "cal.onnx", 0.123, {"precision": 0.95})
+    out = write_max_cost(pilot_onnx, tmp_path / "cal.onnx", 0.123, {"precision": 0.95}, min_agreement=3)
     after = read_metadata(out)
-    assert LocalizerConfig.from_model(after.preprocessing).max_cost == pytest.approx(0.123)
+    config = LocalizerConfig.from_model(after.preprocessing)
+    assert config.max_cost == pytest.approx(0.123) and config.min_agreement == 3
     assert after.preprocessing["cost_calibration"] == {"precision": 0.95}
-    assert {k: v for k, v in after.preprocessing.items() if k not in ("max_cost", "cost_calibration")} == (
-        before.preprocessing
-    )
+    written = ("max_cost", "min_agreement", "cost_calibration")
+    assert {k: v for k, v in after.preprocessing.items() if k not in written} == before.preprocessing
     assert after.family == before.family and after.outputs == before.outputs
     assert not list(tmp_path.glob(".*.tmp"))  # the temp file was renamed, not left behind
     with pytest.raises(InputError, match="finite"):
         write_max_cost(pilot_onnx, tmp_path / "bad.onnx", float("nan"), {})
+    with pytest.raises(InputError, match="min_agreement"):
+        write_max_cost(pilot_onnx, tmp_path / "bad.onnx", 0.1, {}, min_agreement=0)
     assert not (tmp_path / "bad.onnx").exists()
 
 
@@ -160,3 +165,59 @@ def test_cli_prints_the_table_and_writes_the_model(pilot_onnx, tmp_path, capsys)
                  "--false-accept", "0.05"]) == 0  # fmt: skip
     text = capsys.readouterr().out
     assert f"{false_accept_threshold(cost, good, 0.05):.4f}" in text and "false_accept" in text
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_acceptance_with_agreement_accepts_the_most_right_frames(seed):
+    rng = np.random.default_rng(seed)
+    n = 300
+    good = rng.random(n) < 0.6
+    agreement = np.where(good, rng.integers(1, 5, n), rng.integers(1, 3, n))  # wrong: rarely 3-4 agree
+    cost = np.round(np.where(good, rng.uniform(0.0, 0.4, n), rng.uniform(0.1, 0.5, n)), 2)
+    samples = CostSamples(cost, good, 1, agreement)
+    found = calibrate_acceptance(samples, 0.95)
+    # brute force over every (min_agreement, threshold) pair meeting the precision
+    best = 0
+    for a in (1, 2, 3, 4):
+        for t in np.unique(cost):
+            acc = (agreement >= a) & (cost <= t)
+            if acc.any() and good[acc].mean() >= 0.95:
+                best = max(best, int((acc & good).sum()))
+    assert found.right_accepted == best
+    acc = (agreement >= found.min_agreement) & (cost <= found.max_cost)
+    assert int((acc & good).sum()) == best and good[acc].mean() >= 0.95
+    assert calibrate_acceptance(CostSamples(cost, good, 1, None), 0.95).min_agreement == 1  # not recorded
+
+
+def test_cli_chooses_min_agreement_from_the_runs(pilot_onnx, tmp_path, capsys):
+    rng = np.random.default_rng(1)
+    good = rng.random(300) < 0.6
+    agreement = np.where(good, 4, rng.integers(1, 3, 300))
+    cost = np.where(good, rng.uniform(0.0, 0.4, 300), rng.uniform(0.1, 0.5, 300))
+    err = np.where(good, 1.0, 20.0)
+    _write_flight(
+        tmp_path / "run" / "seq", cost.tolist(), err.tolist(), err.tolist(), agreement=agreement.tolist()
+    )
+    out = tmp_path / "cal.onnx"
+    assert (
+        main(
+            ["calibrate-cost", "--model", str(pilot_onnx), "--runs", str(tmp_path / "run"), "--out", str(out)]
+        )
+        == 0
+    )
+    config = LocalizerConfig.from_model(read_metadata(out).preprocessing)
+    assert config.min_agreement >= 3 and config.max_cost >= 0.39  # agreement separates: every right frame in
+    assert main(["calibrate-cost", "--model", str(pilot_onnx), "--runs", str(tmp_path / "run"),
+                 "--min-agreement", "1"]) == 0  # fmt: skip
+    assert "min_agreement 1" in capsys.readouterr().out
+    bad = [
+        "calibrate-cost",
+        "--model",
+        str(pilot_onnx),
+        "--runs",
+        str(tmp_path / "run"),
+        "--min-agreement",
+        "x",
+    ]
+    assert main(bad) == 2
+    assert "--min-agreement 'x'" in capsys.readouterr().err

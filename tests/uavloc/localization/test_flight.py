@@ -254,3 +254,18 @@ def test_overlay_video_has_one_frame_per_row(flight, terrain_scene, renderer, tm
     assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == len(rows)
     ok, first = video.read()
     assert ok and first.shape == (camera.height, camera.width, 3)
+
+
+def test_min_agreement_rejects_an_answer_too_few_hypotheses_reach(flight, terrain_scene):
+    scene, _ = terrain_scene
+    camera, poses, _, _ = flight
+    tracker = _tracker(flight, scene)
+    frames = _frames(flight)[:3]
+    rows = tracker.run(frames, poses[0])
+    assert all(r.accepted for r in rows) and all(
+        1 <= r.agreement <= tracker.localizer.config.keep_top_k for r in rows
+    )
+    tracker.localizer.config.min_agreement = tracker.localizer.config.keep_top_k + 1  # unreachable
+    rows = tracker.run(frames, poses[0])
+    assert not any(r.accepted for r in rows)
+    assert all("kept hypotheses agree < min_agreement" in r.reason for r in rows)
