@@ -84,8 +84,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--good-deg", type=float, default=5.0, help="... and this rotation error")
     p.add_argument(
         "--min-agreement", default="auto",
-        help="kept hypotheses that must agree with the answer: auto (the precision rule picks 1-4 with "
-        "max_cost, accepting the most right frames) or a number; --false-accept uses 1",
+        help="the agreement rule (a higher cost for answers this many kept hypotheses reach): auto "
+        "(the precision rule picks 2-4, or none), a number, or off; --false-accept uses off",
     )  # fmt: skip
     p.add_argument("--out", default=None, help="write the model with this max_cost here (may be --model)")
     p.set_defaults(func=_calibrate_cost)
@@ -136,6 +136,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _calibrate_cost(args: argparse.Namespace) -> int:
     from uavloc.errors import InputError
     from uavloc.localization.cost_calibration import (
+        Acceptance,
         calibrate_acceptance,
         false_accept_threshold,
         read_flight_costs,
@@ -147,34 +148,44 @@ def _calibrate_cost(args: argparse.Namespace) -> int:
 
     current = LocalizerConfig.from_model(read_metadata(args.model).preprocessing).max_cost
     samples = read_flight_costs(args.runs, args.good_m, args.good_deg)
-    if args.min_agreement == "auto":
-        agreements = (1, 2, 3, 4)
-    elif args.min_agreement.isdigit() and int(args.min_agreement) >= 1:
-        agreements = (int(args.min_agreement),)
+    choice = str(args.min_agreement)
+    if choice == "auto":
+        agreements: tuple[int, ...] = (2, 3, 4)
+    elif choice == "off":
+        agreements = ()
+    elif choice.isdigit() and int(choice) >= 2:
+        agreements = (int(choice),)
     else:
-        raise InputError(f"--min-agreement {args.min_agreement!r}: pass auto or a whole number >= 1")
-    if agreements[0] > 1 and len(agreements) == 1 and samples.agreement is None:
-        raise InputError(
-            "--min-agreement needs runs whose frames.csv has an agreement column (re-run evaluate)"
-        )
+        raise InputError(f"--min-agreement {choice!r}: pass auto, off or a whole number >= 2")
     if args.false_accept is not None:
         rule = {"false_accept": args.false_accept}
-        chosen, min_agreement = false_accept_threshold(samples.cost, samples.good, args.false_accept), 1
+        found = Acceptance(
+            false_accept_threshold(samples.cost, samples.good, args.false_accept), 0.0, 2, 0, 0
+        )
     else:
         rule = {"precision": 0.95 if args.precision is None else args.precision}
         found = calibrate_acceptance(samples, rule["precision"], agreements)
-        chosen, min_agreement = found.max_cost, found.min_agreement
+    chosen = found.max_cost
     grid = sorted({round(float(q), 3) for q in np.quantile(samples.cost, np.linspace(0.1, 1.0, 10))}
                   | {round(current, 3), round(chosen, 3)})  # fmt: skip
-    print(threshold_table(samples, grid, min_agreement))
+    print(threshold_table(samples, grid))
+    agreement = (
+        f"; with {found.min_agreement}+ agreeing hypotheses up to {found.agreed_max_cost:.4f} "
+        f"({found.right_accepted} right of {found.accepted} accepted)"
+        if found.agreed_max_cost > found.max_cost
+        else "; no agreement rule"
+        + ("" if samples.agreement is not None else " (the runs record no agreement)")
+    )
     print(
         f"{len(samples.cost)} solved frames of {samples.sequences} flights, {samples.good.mean():.1%} right "
-        f"(within {args.good_m:g} m / {args.good_deg:g} deg); for {rule}: max_cost {chosen:.4f}, "
-        f"min_agreement {min_agreement} (the model's now: max_cost {current:g})"
+        f"(within {args.good_m:g} m / {args.good_deg:g} deg); for {rule}: max_cost {chosen:.4f}{agreement} "
+        f"(the model's now: max_cost {current:g})"
     )
     if args.out:
         info = {**rule, "good_m": args.good_m, "good_deg": args.good_deg,
                 "frames": int(len(samples.cost)), "flights": samples.sequences,
                 "runs": [str(r) for r in args.runs]}  # fmt: skip
-        print(f"wrote {write_max_cost(args.model, args.out, chosen, info, min_agreement)}")
+        print(
+            f"wrote {write_max_cost(args.model, args.out, chosen, info, found.agreed_max_cost, found.min_agreement)}"
+        )
     return 0

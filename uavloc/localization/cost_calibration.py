@@ -84,35 +84,46 @@ def read_flight_costs(runs: Iterable[str | Path], good_m: float = 5.0, good_deg:
 
 @dataclass
 class Acceptance:
-    """A calibrated acceptance test: ``cost <= max_cost`` and ``agreement >= min_agreement``."""
+    """A calibrated acceptance test: ``cost <= max_cost``, or ``cost <= agreed_max_cost`` with at least
+    ``min_agreement`` agreeing hypotheses (``agreed_max_cost <= max_cost``: the cost alone)."""
 
     max_cost: float
+    agreed_max_cost: float
     min_agreement: int
     right_accepted: int  # right frames of the calibration flights it accepts
     accepted: int
 
 
 def calibrate_acceptance(
-    samples: CostSamples, precision: float = 0.95, agreements: Iterable[int] = (1, 2, 3, 4)
+    samples: CostSamples, precision: float = 0.95, agreements: Iterable[int] = (2, 3, 4)
 ) -> Acceptance:
-    """Per ``min_agreement`` candidate, the precision rule's ``max_cost`` on the frames it lets through;
-    the pair that accepts the most right frames wins (ties: the smaller ``min_agreement``).
+    """``max_cost`` by the precision rule on the cost alone, then per ``min_agreement`` candidate the
+    largest ``agreed_max_cost`` that keeps the precision of everything accepted; the candidate that
+    accepts the most right frames wins (ties: the smaller one; no gain: the cost alone).
 
-    Why both: night frames that are right often cost more than a wrong fog start, but a wrong basin is
-    rarely reached by several of the kept hypotheses; requiring agreement lets the threshold rise.
-    Without recorded agreement only ``min_agreement = 1`` (the cost alone) is possible.
+    Why: right night frames often cost more than a wrong fog start, but a wrong basin is rarely
+    reached by several of the kept hypotheses. A union with the cost-only rule can only add frames
+    to what the cost alone accepts, never take any away.
     """
-    candidates = [1] if samples.agreement is None else sorted({int(a) for a in agreements} | {1})
-    best = None
-    for n in candidates:
-        through = np.ones(len(samples.cost), bool) if n <= 1 else samples.agreement >= n
-        if not through.any():
+    cost, good = _check(samples.cost, samples.good)
+    t1 = acceptance_threshold(cost, good, precision)
+    base = cost <= t1
+    n_base, right_base = int(base.sum()), int((base & good).sum())
+    best = Acceptance(t1, 0.0, 2, right_base, n_base)
+    if samples.agreement is None:
+        return best
+    for n in sorted({int(a) for a in agreements if int(a) >= 2}):
+        extra = ~base & (samples.agreement >= n)
+        if not extra.any():
             continue
-        t = acceptance_threshold(samples.cost[through], samples.good[through], precision)
-        accepted = through & (samples.cost <= t)
-        found = Acceptance(t, n, int((accepted & samples.good).sum()), int(accepted.sum()))
-        if best is None or found.right_accepted > best.right_accepted:
-            best = found
+        order = np.argsort(cost[extra], kind="stable")
+        c, g = cost[extra][order], good[extra][order]
+        last_of_value = np.r_[c[1:] != c[:-1], True]
+        right = right_base + np.cumsum(g)
+        union_precision = right / (n_base + np.arange(1, len(g) + 1))
+        ok = np.flatnonzero(last_of_value & (union_precision >= precision))
+        if len(ok) and right[ok[-1]] > best.right_accepted:
+            best = Acceptance(t1, float(c[ok[-1]]), n, int(right[ok[-1]]), n_base + int(ok[-1]) + 1)
     return best
 
 
@@ -164,14 +175,13 @@ def _check(cost: np.ndarray, good: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cost, good
 
 
-def threshold_table(samples: CostSamples, thresholds: Iterable[float], min_agreement: int = 1) -> str:
-    """Markdown: per threshold, the share of right frames kept and of wrong frames let through
-    (frames with fewer than ``min_agreement`` agreeing hypotheses rejected whatever their cost)."""
+def threshold_table(samples: CostSamples, thresholds: Iterable[float]) -> str:
+    """Markdown: per threshold on the cost alone, the share of right frames kept and of wrong frames
+    let through."""
     lines = ["| max_cost | right frames accepted | wrong frames accepted | precision |", "|---|---|---|---|"]
     c, g = samples.cost, samples.good
-    agreed = np.ones(len(c), bool) if min_agreement <= 1 else samples.agreement >= min_agreement
     for t in thresholds:
-        acc = agreed & (c <= t)
+        acc = c <= t
         kept = acc[g].mean() if g.any() else float("nan")
         through = acc[~g].mean() if (~g).any() else float("nan")
         prec = g[acc].mean() if acc.any() else float("nan")
@@ -180,10 +190,15 @@ def threshold_table(samples: CostSamples, thresholds: Iterable[float], min_agree
 
 
 def write_max_cost(
-    model: str | Path, out: str | Path, max_cost: float, info: dict, min_agreement: int = 1
+    model: str | Path,
+    out: str | Path,
+    max_cost: float,
+    info: dict,
+    agreed_max_cost: float = 0.0,
+    min_agreement: int = 2,
 ) -> Path:
-    """Copy ``model`` to ``out`` (may be the same path) with ``preprocessing.max_cost`` (and
-    ``min_agreement``) set; atomic."""
+    """Copy ``model`` to ``out`` (may be the same path) with ``preprocessing.max_cost`` (and the
+    agreement rule, see :class:`Acceptance`) set; atomic."""
     import onnx
 
     model, out = Path(model), Path(out)
@@ -195,12 +210,12 @@ def write_max_cost(
     if not (math.isfinite(max_cost) and max_cost >= 0):
         raise InputError(f"max_cost must be finite and >= 0, got {max_cost}")
     proto = onnx.load(str(model))
-    if int(min_agreement) < 1:
-        raise InputError(f"min_agreement must be >= 1, got {min_agreement}")
-    update_preprocessing(
-        proto,
-        {"max_cost": float(max_cost), "min_agreement": int(min_agreement), "cost_calibration": info},
-        str(model),
-    )
+    if int(min_agreement) < 1 or not (math.isfinite(agreed_max_cost) and agreed_max_cost >= 0):
+        raise InputError(
+            f"min_agreement must be >= 1 and agreed_max_cost finite and >= 0, got {min_agreement}, {agreed_max_cost}"
+        )
+    values = {"max_cost": float(max_cost), "agreed_max_cost": float(agreed_max_cost),
+              "min_agreement": int(min_agreement), "cost_calibration": info}  # fmt: skip
+    update_preprocessing(proto, values, str(model))
     write_bytes_atomic(out, proto.SerializeToString())
     return out

@@ -54,6 +54,11 @@ class FlightConfig:
     # rejected right solves and lost clear flights; iowa_grid held-out R@5m5deg 0.81 -> 0.46).
     max_jump_m: float = 30.0
     max_jump_deg: float = 20.0
+    # Share of the last velocity the motion model extrapolates (1 = constant velocity, 0 = constant
+    # position). Half: the velocity is the difference of two noisy estimates 33 ms apart, and at full
+    # weight its noise feeds back into the next prior (measured on two held-out flights, 60 frames:
+    # R@1m1deg 0.70 / 0.28 at 1, 0.83 / 0.47 at 0.5, 0.60 / 0.35 at 0).
+    velocity_damping: float = 0.5
     # Error bound of the cold-start prior (``T_init``: a GNSS fix and a compass): until a frame is
     # accepted, a solution further than this from it is not taken, however low its cost (about 4
     # sigma of the default 5 m / 2 deg prior). A wide search also finds wrong basins that fog or
@@ -295,7 +300,7 @@ class FlightTracker:
             )
         for thread in threads:
             thread.start()
-        motion = ConstantVelocity()
+        motion = ConstantVelocity(damping=float(cfg.velocity_damping))
         rejects, losses = 0, 0
         try:
             for frame in frames:

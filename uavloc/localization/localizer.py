@@ -17,6 +17,7 @@ from uavloc.localization.extractor import Pyramid
 from uavloc.localization.jngo import JNGO, LevelMaps, sample_maps
 from uavloc.localization.sampling import (
     gradient_magnitude,
+    mean_reprojection_distance,
     prior_gate,
     recenter_pose,
     rotation_aware_hypotheses,
@@ -53,14 +54,16 @@ class LocalizerConfig:
     cold_yaw_offsets_deg: tuple[float, ...] = (0, -4, 4, -8, 8, -12, 12)
     cold_pitch_offsets_deg: tuple[float, ...] = (0, -4, 4)
     cold_translation_m: float = 10.0
-    # Acceptance: final cost at most this (mean robust cost of unit-feature residuals) and at least
-    # this fraction of anchors projecting into the query.
+    # Acceptance: at least this fraction of anchors projecting into the query, and a final cost (mean
+    # robust cost of unit-feature residuals) at most max_cost, or at most agreed_max_cost when at
+    # least min_agreement of the keep_top_k hypotheses ended on the answer (their anchors within
+    # agreement_px, mean, of its projection). A basin that several starts reach is rarely a wrong
+    # one, so it may cost more: right night frames do. `uavloc calibrate-cost` chooses all three.
     max_cost: float = 0.42
     min_accept_fraction: float = 0.5
-    # ... and at least this many of the keep_top_k hypotheses ended within 1 m / 1 deg of the answer
-    # (1 = the answer alone; `uavloc calibrate-cost` chooses it with max_cost): a basin that several
-    # starts reach is rarely a wrong one, so a model's threshold can then be higher.
-    min_agreement: int = 1
+    agreed_max_cost: float = 0.0  # <= max_cost: off
+    min_agreement: int = 2
+    agreement_px: float = 1.0
     seed: int = 0
 
     @classmethod
@@ -110,7 +113,9 @@ class FrameEstimate:
     n_hypotheses: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
     prior_cost: float = float("nan")  # the same cost at the prior, before any step
-    agreement: int = 0  # kept hypotheses that ended within 1 m / 1 deg of the answer (itself included)
+    agreement: int = (
+        0  # kept hypotheses that ended on the answer (itself included; LocalizerConfig.agreement_px)
+    )
 
 
 @dataclass
@@ -213,11 +218,17 @@ class FrameLocalizer:
             reason = "too few anchors project into the query"
         elif result.valid_fraction < cfg.min_accept_fraction:
             reason = f"only {result.valid_fraction:.0%} of anchors inside the query"
-        elif result.cost > cfg.max_cost:
+        k_fine = prepared.levels[-1][2]
+        shift_px = mean_reprojection_distance(result.T_cw, result.hypotheses, prepared.anchors, k_fine)
+        agreement = int((shift_px <= cfg.agreement_px).sum())
+        agreed = agreement >= cfg.min_agreement and result.cost <= cfg.agreed_max_cost
+        if not reason and result.cost > cfg.max_cost and not agreed:
             reason = f"cost {result.cost:.3f} > max_cost {cfg.max_cost:g}"
-        agreement = int(prior_gate(result.T_cw, 1.0, 1.0)(result.hypotheses).sum())
-        if not reason and agreement < cfg.min_agreement:
-            reason = f"{agreement} of {len(result.hypotheses)} kept hypotheses agree < min_agreement {cfg.min_agreement}"
+            if cfg.agreed_max_cost > cfg.max_cost:
+                reason += (
+                    f" ({agreement} of {len(result.hypotheses)} hypotheses agree; {cfg.min_agreement} "
+                    f"allow up to {cfg.agreed_max_cost:g})"
+                )
         if not np.all(np.isfinite(T_cw)):
             T_cw, reason = T_prior, "non-finite pose from the optimiser"
         prior_cost = self.lm.cost(levels[-1], prepared.anchors, recenter_pose(T_prior, origin)[None])[0]

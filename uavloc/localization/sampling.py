@@ -115,3 +115,23 @@ def prior_gate(T_prior: np.ndarray, max_m: float, max_deg: float) -> Callable[[n
         return (np.linalg.norm(centres - centre, axis=1) <= max_m) & (cos >= cos_min)
 
     return admissible
+
+
+def mean_reprojection_distance(
+    T_ref: np.ndarray, T: np.ndarray, points: np.ndarray, intrinsics: np.ndarray
+) -> np.ndarray:
+    """Per pose of ``T`` [M,4,4], the mean pixel distance between ``points`` [N,3] projected with it
+    and with ``T_ref`` (``intrinsics`` fx, fy, cx, cy); points behind either camera are left out.
+
+    A pose difference in the units that matter to the image: at 500 m a few metres along the optical
+    axis move the anchors less than one metre does at 50 m.
+    """
+    poses = np.concatenate([np.asarray(T_ref, np.float64)[None], np.asarray(T, np.float64)])
+    pc = np.einsum("mij,nj->mni", poses[:, :3, :3], points) + poses[:, None, :3, 3]
+    z = pc[..., 2]
+    fx, fy = intrinsics[0], intrinsics[1]
+    uv = np.stack([fx * pc[..., 0], fy * pc[..., 1]], -1) / np.maximum(z, 1e-6)[..., None]
+    front = (z[1:] > 1e-6) & (z[:1] > 1e-6)
+    dist = np.linalg.norm(uv[1:] - uv[:1], axis=-1)
+    count = front.sum(-1)
+    return np.where(count > 0, (dist * front).sum(-1) / np.maximum(count, 1), np.inf)

@@ -117,19 +117,20 @@ def test_the_solvers_own_error_judges_a_rejected_frame(tmp_path):
 def test_written_threshold_is_what_the_runtime_uses(pilot_onnx, tmp_path):
     before = read_metadata(pilot_onnx)
     assert LocalizerConfig.from_model(before.preprocessing).max_cost == LocalizerConfig.max_cost
-    out = write_max_cost(pilot_onnx, tmp_path / "cal.onnx", 0.123, {"precision": 0.95}, min_agreement=3)
+    out = write_max_cost(pilot_onnx, tmp_path / "cal.onnx", 0.123, {"precision": 0.95}, 0.2, min_agreement=3)
     after = read_metadata(out)
     config = LocalizerConfig.from_model(after.preprocessing)
     assert config.max_cost == pytest.approx(0.123) and config.min_agreement == 3
+    assert config.agreed_max_cost == pytest.approx(0.2)
     assert after.preprocessing["cost_calibration"] == {"precision": 0.95}
-    written = ("max_cost", "min_agreement", "cost_calibration")
+    written = ("max_cost", "agreed_max_cost", "min_agreement", "cost_calibration")
     assert {k: v for k, v in after.preprocessing.items() if k not in written} == before.preprocessing
     assert after.family == before.family and after.outputs == before.outputs
     assert not list(tmp_path.glob(".*.tmp"))  # the temp file was renamed, not left behind
     with pytest.raises(InputError, match="finite"):
         write_max_cost(pilot_onnx, tmp_path / "bad.onnx", float("nan"), {})
     with pytest.raises(InputError, match="min_agreement"):
-        write_max_cost(pilot_onnx, tmp_path / "bad.onnx", 0.1, {}, min_agreement=0)
+        write_max_cost(pilot_onnx, tmp_path / "bad.onnx", 0.1, {}, 0.2, min_agreement=0)
     assert not (tmp_path / "bad.onnx").exists()
 
 
@@ -168,25 +169,27 @@ def test_cli_prints_the_table_and_writes_the_model(pilot_onnx, tmp_path, capsys)
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_acceptance_with_agreement_accepts_the_most_right_frames(seed):
+def test_agreement_rule_adds_the_most_right_frames_at_the_precision(seed):
     rng = np.random.default_rng(seed)
     n = 300
     good = rng.random(n) < 0.6
     agreement = np.where(good, rng.integers(1, 5, n), rng.integers(1, 3, n))  # wrong: rarely 3-4 agree
     cost = np.round(np.where(good, rng.uniform(0.0, 0.4, n), rng.uniform(0.1, 0.5, n)), 2)
-    samples = CostSamples(cost, good, 1, agreement)
-    found = calibrate_acceptance(samples, 0.95)
-    # brute force over every (min_agreement, threshold) pair meeting the precision
-    best = 0
-    for a in (1, 2, 3, 4):
-        for t in np.unique(cost):
-            acc = (agreement >= a) & (cost <= t)
-            if acc.any() and good[acc].mean() >= 0.95:
-                best = max(best, int((acc & good).sum()))
+    found = calibrate_acceptance(CostSamples(cost, good, 1, agreement), 0.95)
+    t1 = acceptance_threshold(cost, good, 0.95)
+    assert found.max_cost == t1  # the cost-only threshold is kept ...
+    best, best_rule = int(((cost <= t1) & good).sum()), None
+    for a in (2, 3, 4):  # ... and the union with an agreement rule, by brute force over every pair
+        for t in np.unique(cost[cost > t1]):
+            acc = (cost <= t1) | ((agreement >= a) & (cost <= t))
+            if good[acc].mean() >= 0.95 and (acc & good).sum() > best:
+                best, best_rule = int((acc & good).sum()), (a, t)
     assert found.right_accepted == best
-    acc = (agreement >= found.min_agreement) & (cost <= found.max_cost)
-    assert int((acc & good).sum()) == best and good[acc].mean() >= 0.95
-    assert calibrate_acceptance(CostSamples(cost, good, 1, None), 0.95).min_agreement == 1  # not recorded
+    assert best_rule is not None and (found.min_agreement, found.agreed_max_cost) == best_rule
+    acc = (cost <= found.max_cost) | ((agreement >= found.min_agreement) & (cost <= found.agreed_max_cost))
+    assert found.accepted == acc.sum() and good[acc].mean() >= 0.95
+    alone = calibrate_acceptance(CostSamples(cost, good, 1, None), 0.95)  # agreement not recorded
+    assert alone.agreed_max_cost == 0.0 and alone.max_cost == t1
 
 
 def test_cli_chooses_min_agreement_from_the_runs(pilot_onnx, tmp_path, capsys):
@@ -206,10 +209,11 @@ def test_cli_chooses_min_agreement_from_the_runs(pilot_onnx, tmp_path, capsys):
         == 0
     )
     config = LocalizerConfig.from_model(read_metadata(out).preprocessing)
-    assert config.min_agreement >= 3 and config.max_cost >= 0.39  # agreement separates: every right frame in
+    assert config.max_cost < 0.2 and config.min_agreement >= 3  # agreement separates: every right frame in
+    assert config.agreed_max_cost == pytest.approx(cost[good].max())
     assert main(["calibrate-cost", "--model", str(pilot_onnx), "--runs", str(tmp_path / "run"),
-                 "--min-agreement", "1"]) == 0  # fmt: skip
-    assert "min_agreement 1" in capsys.readouterr().out
+                 "--min-agreement", "off"]) == 0  # fmt: skip
+    assert "no agreement rule" in capsys.readouterr().out
     bad = [
         "calibrate-cost",
         "--model",

@@ -220,6 +220,7 @@ def test_a_teleport_is_rejected_not_followed(flight, terrain_scene):
         frames[4] = Frame(4, "00004.png", 0.4, r.render(scene, camera, jumped).rgb)
     tracker = _tracker(flight, scene)
     tracker.config.max_jump_m = 15.0
+    tracker.config.velocity_damping = 1.0  # full constant velocity: the solve reaches the teleported view
     rows = tracker.run(frames, poses[0])
     assert not rows[4].accepted
     err = pose_errors(rows[4].T_cw[None], poses[4:5])["translation_m"][0]
@@ -256,16 +257,16 @@ def test_overlay_video_has_one_frame_per_row(flight, terrain_scene, renderer, tm
     assert ok and first.shape == (camera.height, camera.width, 3)
 
 
-def test_min_agreement_rejects_an_answer_too_few_hypotheses_reach(flight, terrain_scene):
+def test_agreement_rule_accepts_above_max_cost_only_when_enough_hypotheses_agree(flight, terrain_scene):
     scene, _ = terrain_scene
     camera, poses, _, _ = flight
     tracker = _tracker(flight, scene)
+    cfg = tracker.localizer.config
     frames = _frames(flight)[:3]
+    cfg.max_cost, cfg.agreed_max_cost, cfg.min_agreement = 0.0, 1e9, 1  # the cost alone rejects all
     rows = tracker.run(frames, poses[0])
-    assert all(r.accepted for r in rows) and all(
-        1 <= r.agreement <= tracker.localizer.config.keep_top_k for r in rows
-    )
-    tracker.localizer.config.min_agreement = tracker.localizer.config.keep_top_k + 1  # unreachable
+    assert all(r.accepted for r in rows) and all(1 <= r.agreement <= cfg.keep_top_k for r in rows)
+    cfg.min_agreement = cfg.keep_top_k + 1  # unreachable
     rows = tracker.run(frames, poses[0])
     assert not any(r.accepted for r in rows)
-    assert all("kept hypotheses agree < min_agreement" in r.reason for r in rows)
+    assert all(f"hypotheses agree; {cfg.keep_top_k + 1} allow up to" in r.reason for r in rows)

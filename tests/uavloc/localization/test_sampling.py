@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import pytest
 import torch
 
 from models.pose_sampling import rotation_aware_hypotheses as torch_hypotheses
@@ -90,3 +91,20 @@ def test_prior_gate_matches_an_independent_distance_and_angle():
 def _unit(rng, n):
     v = rng.normal(size=(n, 3))
     return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def test_mean_reprojection_distance_matches_opencv():
+    from uavloc.localization.sampling import mean_reprojection_distance
+
+    rng = np.random.default_rng(5)
+    points = rng.uniform([-50, -50, 80], [50, 50, 200], (300, 3))
+    k = np.array([200.0, 210.0, 128.0, 96.0])
+    K = np.array([[k[0], 0, k[2]], [0, k[1], k[3]], [0, 0, 1]])
+    T_ref = np.eye(4)
+    T = np.stack([se3_exp(rng.normal(0, [0.01] * 3 + [1.0] * 3)) for _ in range(5)])
+    got = mean_reprojection_distance(T_ref, T, points, k)
+    ref_uv = cv2.projectPoints(points, np.zeros(3), np.zeros(3), K, None)[0][:, 0]
+    for i in range(5):
+        uv = cv2.projectPoints(points, cv2.Rodrigues(T[i, :3, :3])[0], T[i, :3, 3], K, None)[0][:, 0]
+        assert got[i] == pytest.approx(np.linalg.norm(uv - ref_uv, axis=1).mean(), rel=1e-9)
+    assert mean_reprojection_distance(T_ref, T_ref[None], points, k)[0] == 0.0
