@@ -85,7 +85,8 @@ def read_flight_costs(runs: Iterable[str | Path], good_m: float = 5.0, good_deg:
 @dataclass
 class Acceptance:
     """A calibrated acceptance test: ``cost <= max_cost``, or ``cost <= agreed_max_cost`` with at least
-    ``min_agreement`` agreeing hypotheses (``agreed_max_cost <= max_cost``: the cost alone)."""
+    ``min_agreement`` agreeing hypotheses (``agreed_max_cost <= max_cost``: the cost alone; ``max_cost``
+    0: agreement is required)."""
 
     max_cost: float
     agreed_max_cost: float
@@ -97,33 +98,44 @@ class Acceptance:
 def calibrate_acceptance(
     samples: CostSamples, precision: float = 0.95, agreements: Iterable[int] = (2, 3, 4)
 ) -> Acceptance:
-    """``max_cost`` by the precision rule on the cost alone, then per ``min_agreement`` candidate the
-    largest ``agreed_max_cost`` that keeps the precision of everything accepted; the candidate that
-    accepts the most right frames wins (ties: the smaller one; no gain: the cost alone).
+    """The acceptance test that accepts the most right frames while ``precision`` of all it accepts
+    are right: ``cost <= max_cost``, or ``cost <= agreed_max_cost`` with ``min_agreement`` agreeing
+    hypotheses; searched exhaustively over ``min_agreement`` in ``agreements`` and both thresholds
+    (``max_cost`` 0 makes agreement mandatory; no candidate better than the cost alone: the cost alone).
 
-    Why: right night frames often cost more than a wrong fog start, but a wrong basin is rarely
-    reached by several of the kept hypotheses. A union with the cost-only rule can only add frames
-    to what the cost alone accepts, never take any away.
+    The frames accepted on the cost alone without the agreement must meet ``precision`` by
+    themselves too, not only inside the pooled total. Why: on held-out night and fog flights an
+    answer that only its own hypothesis reached was right 5 % of the time (244 frames), the start of
+    a drift, while answers several hypotheses reached were right at costs a single threshold must
+    reject; pooled, a few cheap lone answers would ride on the many agreed ones.
     """
     cost, good = _check(samples.cost, samples.good)
-    t1 = acceptance_threshold(cost, good, precision)
-    base = cost <= t1
-    n_base, right_base = int(base.sum()), int((base & good).sum())
-    best = Acceptance(t1, 0.0, 2, right_base, n_base)
+    t_alone = acceptance_threshold(cost, good, precision)
+    alone = cost <= t_alone
+    best = Acceptance(t_alone, 0.0, 2, int((alone & good).sum()), int(alone.sum()))
     if samples.agreement is None:
         return best
     for n in sorted({int(a) for a in agreements if int(a) >= 2}):
-        extra = ~base & (samples.agreement >= n)
-        if not extra.any():
-            continue
-        order = np.argsort(cost[extra], kind="stable")
-        c, g = cost[extra][order], good[extra][order]
-        last_of_value = np.r_[c[1:] != c[:-1], True]
-        right = right_base + np.cumsum(g)
-        union_precision = right / (n_base + np.arange(1, len(g) + 1))
-        ok = np.flatnonzero(last_of_value & (union_precision >= precision))
-        if len(ok) and right[ok[-1]] > best.right_accepted:
-            best = Acceptance(t1, float(c[ok[-1]]), n, int(right[ok[-1]]), n_base + int(ok[-1]) + 1)
+        agreed = samples.agreement >= n
+        # t1 (cost alone) runs over 0 and the distinct costs up to the cost-only threshold; for each,
+        # the frames the agreement rule adds come in cost order, and the cut keeps the precision.
+        for t1 in np.r_[0.0, np.unique(cost[alone])]:
+            base = cost <= t1
+            extra = ~base & agreed
+            lone = base & ~agreed  # accepted on the cost alone: held to the precision by themselves
+            if not extra.any() or (lone.any() and good[lone].mean() < precision):
+                continue
+            order = np.argsort(cost[extra], kind="stable")
+            c, g = cost[extra][order], good[extra][order]
+            last_of_value = np.r_[c[1:] != c[:-1], True]
+            right = int((base & good).sum()) + np.cumsum(g)
+            ok = np.flatnonzero(
+                last_of_value & (right / (int(base.sum()) + np.arange(1, len(g) + 1)) >= precision)
+            )
+            if len(ok) and right[ok[-1]] > best.right_accepted:
+                best = Acceptance(
+                    float(t1), float(c[ok[-1]]), n, int(right[ok[-1]]), int(base.sum()) + int(ok[-1]) + 1
+                )
     return best
 
 

@@ -169,27 +169,31 @@ def test_cli_prints_the_table_and_writes_the_model(pilot_onnx, tmp_path, capsys)
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_agreement_rule_adds_the_most_right_frames_at_the_precision(seed):
+def test_agreement_rule_accepts_the_most_right_frames_at_the_precision(seed):
     rng = np.random.default_rng(seed)
-    n = 300
+    n = 200
     good = rng.random(n) < 0.6
     agreement = np.where(good, rng.integers(1, 5, n), rng.integers(1, 3, n))  # wrong: rarely 3-4 agree
     cost = np.round(np.where(good, rng.uniform(0.0, 0.4, n), rng.uniform(0.1, 0.5, n)), 2)
     found = calibrate_acceptance(CostSamples(cost, good, 1, agreement), 0.95)
-    t1 = acceptance_threshold(cost, good, 0.95)
-    assert found.max_cost == t1  # the cost-only threshold is kept ...
-    best, best_rule = int(((cost <= t1) & good).sum()), None
-    for a in (2, 3, 4):  # ... and the union with an agreement rule, by brute force over every pair
-        for t in np.unique(cost[cost > t1]):
-            acc = (cost <= t1) | ((agreement >= a) & (cost <= t))
-            if good[acc].mean() >= 0.95 and (acc & good).sum() > best:
-                best, best_rule = int((acc & good).sum()), (a, t)
+    t_alone = acceptance_threshold(cost, good, 0.95)
+    best = int(((cost <= t_alone) & good).sum())  # the cost alone, and by brute force every rule
+    for a in (2, 3, 4):  # cost <= t1 or (agreement >= a and cost <= t2), lone answers held to 95 %
+        for t1 in np.r_[0.0, np.unique(cost[cost <= t_alone])]:
+            lone = (cost <= t1) & (agreement < a)
+            if lone.any() and good[lone].mean() < 0.95:
+                continue
+            for t2 in np.unique(cost):
+                acc = (cost <= t1) | ((agreement >= a) & (cost <= t2))
+                if acc.any() and good[acc].mean() >= 0.95:
+                    best = max(best, int((acc & good).sum()))
     assert found.right_accepted == best
-    assert best_rule is not None and (found.min_agreement, found.agreed_max_cost) == best_rule
     acc = (cost <= found.max_cost) | ((agreement >= found.min_agreement) & (cost <= found.agreed_max_cost))
-    assert found.accepted == acc.sum() and good[acc].mean() >= 0.95
+    assert found.accepted == acc.sum() and int((acc & good).sum()) == best and good[acc].mean() >= 0.95
+    lone = (cost <= found.max_cost) & (agreement < found.min_agreement)
+    assert not lone.any() or good[lone].mean() >= 0.95
     alone = calibrate_acceptance(CostSamples(cost, good, 1, None), 0.95)  # agreement not recorded
-    assert alone.agreed_max_cost == 0.0 and alone.max_cost == t1
+    assert alone.agreed_max_cost == 0.0 and alone.max_cost == t_alone
 
 
 def test_cli_chooses_min_agreement_from_the_runs(pilot_onnx, tmp_path, capsys):
