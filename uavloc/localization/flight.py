@@ -56,8 +56,8 @@ class FlightConfig:
     max_jump_deg: float = 20.0
     # Share of the last velocity the motion model extrapolates (1 = constant velocity, 0 = constant
     # position). Half: the velocity is the difference of two noisy estimates 33 ms apart, and at full
-    # weight its noise feeds back into the next prior (measured on two held-out flights, 60 frames:
-    # R@1m1deg 0.70 / 0.28 at 1, 0.83 / 0.47 at 0.5, 0.60 / 0.35 at 0).
+    # weight its noise feeds back into the next prior (`uavloc evaluate` on the 8 held-out iowa_grid
+    # flights, pilot128n: R@1m1deg 0.39 -> 0.49, median 1.44 -> 1.04 m; docs/localization.md).
     velocity_damping: float = 0.5
     # Error bound of the cold-start prior (``T_init``: a GNSS fix and a compass): until a frame is
     # accepted, a solution further than this from it is not taken, however low its cost (about 4
