@@ -137,6 +137,7 @@ def _calibrate_cost(args: argparse.Namespace) -> int:
     from uavloc.errors import InputError
     from uavloc.localization.cost_calibration import (
         Acceptance,
+        agreement_table,
         calibrate_acceptance,
         false_accept_threshold,
         read_flight_costs,
@@ -169,6 +170,8 @@ def _calibrate_cost(args: argparse.Namespace) -> int:
     grid = sorted({round(float(q), 3) for q in np.quantile(samples.cost, np.linspace(0.1, 1.0, 10))}
                   | {round(current, 3), round(chosen, 3)})  # fmt: skip
     print(threshold_table(samples, grid))
+    if samples.agreement is not None:
+        print(agreement_table(samples))
     agreement = (
         f"; with {found.min_agreement}+ agreeing hypotheses up to {found.agreed_max_cost:.4f} "
         f"({found.right_accepted} right of {found.accepted} accepted)"

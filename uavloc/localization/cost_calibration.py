@@ -34,9 +34,8 @@ class CostSamples:
     cost: np.ndarray  # float64 [N]
     good: np.ndarray  # bool [N]
     sequences: int
-    agreement: np.ndarray | None = (
-        None  # int [N]: kept hypotheses agreeing with the answer (None: not recorded)
-    )
+    # int [N]: kept hypotheses agreeing with the answer (None: the runs did not record it)
+    agreement: np.ndarray | None = None
 
 
 def read_flight_costs(runs: Iterable[str | Path], good_m: float = 5.0, good_deg: float = 5.0) -> CostSamples:
@@ -198,6 +197,15 @@ def threshold_table(samples: CostSamples, thresholds: Iterable[float]) -> str:
         through = acc[~g].mean() if (~g).any() else float("nan")
         prec = g[acc].mean() if acc.any() else float("nan")
         lines.append(f"| {t:.3f} | {kept:.3f} | {through:.3f} | {prec:.3f} |")
+    return "\n".join(lines)
+
+
+def agreement_table(samples: CostSamples) -> str:
+    """Markdown: per agreement count, the frames and the share of them that are right."""
+    lines = ["| agreeing hypotheses | frames | right |", "|---|---|---|"]
+    for a in np.unique(samples.agreement):
+        m = samples.agreement == a
+        lines.append(f"| {int(a)} | {int(m.sum())} | {samples.good[m].mean():.3f} |")
     return "\n".join(lines)
 
 

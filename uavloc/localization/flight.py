@@ -33,6 +33,7 @@ from uavloc.geometry import PinholeCamera
 from uavloc.localization.extractor import FeatureExtractor, Pyramid
 from uavloc.localization.localizer import FrameLocalizer, LocalizerConfig, PreparedReference
 from uavloc.localization.motion import ConstantVelocity
+from uavloc.localization.sampling import prior_gate
 from uavloc.localization.targets import STATUS_REASONS, lift_pixels
 from uavloc.localization.working_size import to_working
 
@@ -160,15 +161,6 @@ class _Query:
     image_hw: tuple[int, int] | None
     started: float  # perf_counter when its extraction began: the frame's arrival for the latency
     extract_ms: float
-
-
-def _rotation_deg(T_a: np.ndarray, T_b: np.ndarray) -> float:
-    R = T_a[:3, :3] @ T_b[:3, :3].T
-    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
-
-
-def _centre(T: np.ndarray) -> np.ndarray:
-    return -T[:3, :3].T @ T[:3, 3]
 
 
 class FlightTracker:
@@ -394,11 +386,8 @@ class FlightTracker:
         cfg = self.config
         if index - last.index >= max(1, int(cfg.reference_every)) or (snap is not None and not snap[1]):
             return False  # too old, or the frame the prediction comes from was rejected
-        shift = float(np.linalg.norm(_centre(T_pred) - _centre(last.T_ref)))
-        return (
-            shift <= cfg.reference_max_shift_m
-            and _rotation_deg(T_pred, last.T_ref) <= cfg.reference_max_turn_deg
-        )
+        near = prior_gate(last.T_ref, cfg.reference_max_shift_m, cfg.reference_max_turn_deg)
+        return bool(near(T_pred[None])[0])
 
     def _extract_query(self, frame: Frame) -> _Query:
         t0 = time.perf_counter()

@@ -113,9 +113,8 @@ class FrameEstimate:
     n_hypotheses: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
     prior_cost: float = float("nan")  # the same cost at the prior, before any step
-    agreement: int = (
-        0  # kept hypotheses that ended on the answer (itself included; LocalizerConfig.agreement_px)
-    )
+    # kept hypotheses that ended on the answer (itself included; LocalizerConfig.agreement_px)
+    agreement: int = 0
 
 
 @dataclass

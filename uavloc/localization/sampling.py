@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from uavloc.geometry.rotations import so3_exp
+from uavloc.metrics.pose import camera_centres
 
 
 def _axis_rotation(axis: int, angles: np.ndarray) -> np.ndarray:
@@ -105,14 +106,12 @@ def uncenter_pose(T_recentred: np.ndarray, origin: np.ndarray) -> np.ndarray:
 def prior_gate(T_prior: np.ndarray, max_m: float, max_deg: float) -> Callable[[np.ndarray], np.ndarray]:
     """``admissible(T [M,4,4]) -> bool [M]``: camera centre within ``max_m`` and rotation within
     ``max_deg`` of ``T_prior`` (both in the same, possibly re-centred, world frame)."""
-    centre = -T_prior[:3, :3].T @ T_prior[:3, 3]
+    centre = camera_centres(T_prior)
     cos_min = np.cos(np.radians(max_deg))
 
     def admissible(T: np.ndarray) -> np.ndarray:
-        R = T[:, :3, :3]
-        centres = -np.einsum("mji,mj->mi", R, T[:, :3, 3])
-        cos = (np.einsum("mij,ij->m", R, T_prior[:3, :3]) - 1.0) / 2.0  # trace(R R_prior^T)
-        return (np.linalg.norm(centres - centre, axis=1) <= max_m) & (cos >= cos_min)
+        cos = (np.einsum("mij,ij->m", T[:, :3, :3], T_prior[:3, :3]) - 1.0) / 2.0  # trace(R R_prior^T)
+        return (np.linalg.norm(camera_centres(T) - centre, axis=1) <= max_m) & (cos >= cos_min)
 
     return admissible
 

@@ -212,6 +212,7 @@ def test_cli_chooses_min_agreement_from_the_runs(pilot_onnx, tmp_path, capsys):
         )
         == 0
     )
+    assert f"| 4 | {good.sum()} | 1.000 |" in capsys.readouterr().out  # per agreement count: every 4 right
     config = LocalizerConfig.from_model(read_metadata(out).preprocessing)
     assert config.max_cost < 0.2 and config.min_agreement >= 3  # agreement separates: every right frame in
     assert config.agreed_max_cost == pytest.approx(cost[good].max())
