@@ -160,7 +160,7 @@ def _onnx_map(onnx_path: Path, a) -> dict[str, float]:
     dm = InstanceSegDataModule(annotations=f"{a.data}/annotations.json", split="test", num_workers=0)
     dm.setup()
     coco, indices = dm.coco("test"), dm._split["test"]
-    seg = InstanceSegmenter(onnx_path, score_threshold=0.0)
+    seg = InstanceSegmenter(onnx_path, score_threshold=None)
     results, images = [], []
     for i in indices:
         rec = coco.images[int(i)]
@@ -180,8 +180,7 @@ def _export_640(task, a, backbone: str) -> Path:
     from export.onnx_export import export_onnx
 
     net = copy.deepcopy(task.plain_net).eval()
-    net.detector.transform.min_size = (480,)
-    net.detector.transform.max_size = 640
+    net.set_inference(min_size=480, max_size=640)
     net.export_size = (480, 640)
     net.export_masks = a.export_masks
     suffix = "" if a.export_masks == "roi" else "_image"

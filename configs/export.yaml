@@ -24,3 +24,12 @@ export:
   trace_batch_size: 2
   # The parity check runs a different batch size to prove the batch axis is dynamic.
   parity_batch_size: 3
+  # Test-time settings baked into the graph (Mask R-CNN-lite only; null = the checkpoint's). A
+  # runtime graph for `uavloc segment`/`navigate`, which keep score >= 0.5: inference.score_thresh=0.5
+  # runs the mask head only on what the runtime keeps (docs/maskrcnn_lite.md).
+  inference:
+    score_thresh: null
+    detections_per_img: null
+    rpn_post_nms_top_n: null
+    min_size: null
+    max_size: null

@@ -28,6 +28,17 @@ def export(cfg: DictConfig) -> Path:
         ckpt_path, expected_family=family_of_task(OmegaConf.select(cfg, "model._target_"))
     )
     options = cfg.export
+    inference = {k: v for k, v in OmegaConf.to_container(options.get("inference") or {}, resolve=True).items()
+                 if v is not None}  # fmt: skip
+    if inference:
+        if not hasattr(task.plain_net, "set_inference"):
+            raise ConfigError(
+                f"export.inference={inference}: this family has no test-time settings to change; drop it"
+            )
+        try:
+            task.plain_net.set_inference(**inference)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"export.inference={inference}: {exc}") from exc
     out = Path(options.path) if options.get("path") else Path(cfg.paths.output_dir) / f"{cfg.run_name}.onnx"
     path, metadata = export_onnx(
         task.plain_net,

@@ -41,11 +41,12 @@ from torchvision.models.detection.backbone_utils import BackboneWithFPN, resnet_
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
 from torchvision.models.detection.transform import resize_boxes
-from torchvision.ops import FeaturePyramidNetwork, MultiScaleRoIAlign
+from torchvision.ops import FeaturePyramidNetwork
 from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 
 from models.export_api import ExportSpec
 from models.registry import register_model
+from models.roi_pool import GatherMergeRoIAlign
 from uavloc.model_metadata import TensorSpec
 
 FAMILY = "maskrcnn"
@@ -256,8 +257,8 @@ class MaskRCNNLite(nn.Module):
             (tuple(float(a) for a in aspect_ratios),) * levels,
         )
         c = body.out_channels
-        box_pool = MultiScaleRoIAlign(featmaps, output_size=7, sampling_ratio=2)
-        mask_pool = MultiScaleRoIAlign(featmaps, output_size=int(mask_roi_size), sampling_ratio=2)
+        box_pool = GatherMergeRoIAlign(featmaps, output_size=7, sampling_ratio=2)
+        mask_pool = GatherMergeRoIAlign(featmaps, output_size=int(mask_roi_size), sampling_ratio=2)
         n_labels = len(self.class_names) + 1
         mask_layers = [int(w) for w in mask_head_layers]
         self.detector = MaskRCNN(
@@ -303,6 +304,42 @@ class MaskRCNNLite(nn.Module):
     @property
     def n_classes(self) -> int:
         return len(self.class_names)
+
+    def set_inference(
+        self,
+        score_thresh: float | None = None,
+        detections_per_img: int | None = None,
+        rpn_post_nms_top_n: int | None = None,
+        min_size: int | None = None,
+        max_size: int | None = None,
+    ) -> None:
+        """Change the test-time settings (``python -m export ... export.inference.<name>=``): they
+        hold no weights, so one checkpoint serves a graph for mAP evaluation (score_thresh 0.05) and
+        a runtime graph that drops what the runtime would drop before the mask head runs on it. The
+        changed values are recorded in the metadata (the runtime refuses a score threshold below
+        the graph's)."""
+        det = self.detector
+        if score_thresh is not None:
+            if not 0.0 <= float(score_thresh) < 1.0:
+                raise ValueError(f"score_thresh={score_thresh}: must be in [0, 1)")
+            det.roi_heads.score_thresh = float(score_thresh)
+            self.preprocessing["score_thresh"] = float(score_thresh)
+        for name, value in (("detections_per_img", detections_per_img), ("rpn_post_nms_top_n", rpn_post_nms_top_n),
+                            ("min_size", min_size), ("max_size", max_size)):  # fmt: skip
+            if value is not None and int(value) < 1:
+                raise ValueError(f"{name}={value}: must be >= 1")
+        if detections_per_img is not None:
+            det.roi_heads.detections_per_img = int(detections_per_img)
+            self.preprocessing["detections_per_img"] = int(detections_per_img)
+        if rpn_post_nms_top_n is not None:
+            det.rpn._post_nms_top_n["testing"] = int(rpn_post_nms_top_n)
+            self.preprocessing["rpn_post_nms_top_n"] = int(rpn_post_nms_top_n)
+        if min_size is not None:
+            det.transform.min_size = (int(min_size),)
+            self.preprocessing["min_size"] = int(min_size)
+        if max_size is not None:
+            det.transform.max_size = int(max_size)
+            self.preprocessing["max_size"] = int(max_size)
 
     def forward(self, images: list[torch.Tensor], targets: list[dict[str, torch.Tensor]] | None = None):
         """Training (targets given): dict of losses. Eval: one dict (boxes, labels, scores, masks) per image."""

@@ -172,3 +172,35 @@ def test_detection_parity_compares_soft_masks():
     assert detection_parity(want, got)["passed"]
     empty = [boxes, np.array([1]), np.array([0.9]), np.zeros_like(want[3])]
     assert not detection_parity(want, empty)["passed"]
+
+
+def test_set_inference_bakes_test_time_settings_into_the_graph(tmp_path):
+    torch.manual_seed(0)
+    net = MaskRCNNLite(box_score_thresh=0.0, **{**TINY, "box_detections_per_img": 100})
+    for layer in (net.detector.rpn.head.bbox_pred, net.detector.roi_heads.box_predictor.bbox_pred):
+        torch.nn.init.zeros_(layer.weight)
+        torch.nn.init.zeros_(layer.bias)
+    cls = net.detector.roi_heads.box_predictor.cls_score  # every box scores softmax(0, 1, 2, 3) per class
+    torch.nn.init.zeros_(cls.weight)
+    cls.bias.data = torch.arange(4.0)
+    image = np.random.default_rng(1).random((1, 3, 90, 120), dtype=np.float32)
+    path, _ = export_onnx(net, tmp_path / "all.onnx")
+    scores = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"image": image})[
+        2
+    ]
+    assert set(np.round(scores.astype(float), 2)) == {0.09, 0.24, 0.64}
+    cut = 0.2  # drops the 0.09 detections
+    net.set_inference(
+        score_thresh=cut, detections_per_img=5, rpn_post_nms_top_n=12, min_size=80, max_size=100
+    )
+    assert net.detector.transform.min_size == (80,) and net.detector.transform.max_size == 100
+    assert net.detector.rpn.post_nms_top_n() == 12  # eval mode
+    path, meta = export_onnx(net, tmp_path / "runtime.onnx")
+    got = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"image": image})[2]
+    assert 0 < len(got) <= 5 and got.min() > cut
+    prep = read_metadata(path).preprocessing
+    assert prep["score_thresh"] == pytest.approx(cut) and prep["detections_per_img"] == 5
+    assert prep["rpn_post_nms_top_n"] == 12 and prep["min_size"] == 80 and prep["max_size"] == 100
+    for bad in ({"score_thresh": 1.0}, {"detections_per_img": 0}, {"min_size": -3}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            net.set_inference(**bad)

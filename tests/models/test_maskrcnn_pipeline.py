@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 from tests.conftest import TINY_MASKRCNN, run_module
+from uavloc.model import read_metadata
 
 
 def test_train_eval_export_segment(tmp_path, tiny_indoor_root):
@@ -25,10 +26,12 @@ def test_train_eval_export_segment(tmp_path, tiny_indoor_root):
         in json.loads((tmp_path / "eval" / "maskrcnn_synth" / "metrics.json").read_text())["metrics"]
     )
     model_data = [a for a in data if a.startswith(("model.", "data."))]  # export has no trainer/callbacks
-    result = run_module("export", "experiment=maskrcnn_synth", logs, "ckpt_path=last", *model_data)
+    # a runtime graph: the mask head runs only on what `uavloc segment` keeps (score >= 0.5)
+    result = run_module("export", "experiment=maskrcnn_synth", logs, "ckpt_path=last", *model_data,
+                        "export.inference.score_thresh=0.5")  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]
     onnx = tmp_path / "export" / "maskrcnn_synth" / "maskrcnn_synth.onnx"
-    assert onnx.is_file()
+    assert read_metadata(onnx).preprocessing["score_thresh"] == 0.5
     result = run_module("uavloc", "segment", "--model", str(onnx), "--sequence",
                         str(tiny_indoor_root / "room002_testing"), "--out", str(tmp_path / "seg"))  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]

@@ -41,12 +41,13 @@ class Detections:
 
 
 class InstanceSegmenter:
-    """``InstanceSegmenter("maskrcnn.onnx")(rgb)`` -> `Detections` (score >= ``score_threshold``)."""
+    """``InstanceSegmenter("maskrcnn.onnx")(rgb)`` -> `Detections` (score >= ``score_threshold``;
+    None: every detection the graph returns)."""
 
     def __init__(
         self,
         model_path: str | os.PathLike,
-        score_threshold: float = 0.5,
+        score_threshold: float | None = 0.5,
         mask_threshold: float = 0.5,
         providers: Sequence[str] | None = None,
         intra_op_threads: int | None = None,
@@ -54,7 +55,17 @@ class InstanceSegmenter:
         self.model = load(model_path, family=FAMILY, providers=providers, intra_op_threads=intra_op_threads)
         self.class_names = list(self.model.class_names)
         self.label_offset = int(self.model.metadata.preprocessing.get("label_offset", 1))
-        self.score_threshold = float(score_threshold)
+        # A graph exported with export.inference.score_thresh (recorded in its metadata) drops the
+        # detections below it: a lower runtime threshold would silently return only what the graph
+        # kept, so it is refused. None keeps whatever the graph returns (mAP evaluation).
+        self.graph_score_threshold = float(self.model.metadata.preprocessing.get("score_thresh", 0.0))
+        if score_threshold is not None and float(score_threshold) < self.graph_score_threshold - 1e-9:
+            raise InputError(
+                f"{model_path}: exported with score_thresh {self.graph_score_threshold:g}, so score_threshold "
+                f"{float(score_threshold):g} cannot be applied; use >= {self.graph_score_threshold:g} or re-export "
+                f"with export.inference.score_thresh={float(score_threshold):g}"
+            )
+        self.score_threshold = -1.0 if score_threshold is None else float(score_threshold)
         self.mask_threshold = float(mask_threshold)
 
     def __call__(self, rgb: np.ndarray) -> Detections:

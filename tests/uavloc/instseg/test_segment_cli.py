@@ -12,7 +12,7 @@ from export.onnx_export import export_onnx
 from models.maskrcnn_lite import MaskRCNNLite
 from tests.conftest import TINY_MASKRCNN_NET, TINY_SEGMAP_NET
 from uavloc.cli import main
-from uavloc.errors import ModelFileError
+from uavloc.errors import InputError, ModelFileError
 from uavloc.geometry.camera import PinholeCamera
 from uavloc.instseg.rgbd_io import Intrinsics, read_rgb, write_intrinsics
 from uavloc.instseg.rle import decode
@@ -39,7 +39,7 @@ def tiny_onnx(tmp_path_factory):
 def test_segmenter_matches_pytorch(tiny_onnx, tiny_indoor_root):
     path, net = tiny_onnx
     rgb = read_rgb(tiny_indoor_root / "room000_mapping" / "rgb" / "000000.png")
-    seg = InstanceSegmenter(path, score_threshold=0.0)
+    seg = InstanceSegmenter(path, score_threshold=None)
     det = seg(rgb)
     with torch.no_grad():
         want = net([torch.from_numpy(rgb).permute(2, 0, 1).float() / 255])[0]
@@ -93,3 +93,15 @@ def test_wrong_family_and_missing_inputs(tmp_path, capsys):
         InstanceSegmenter(path)
     rc = main(["segment", "--model", str(path), "--out", str(tmp_path / "o")])
     assert rc == 2 and "pass --sequence" in capsys.readouterr().err
+
+
+def test_threshold_below_the_graphs_is_refused(tmp_path):
+    net = MaskRCNNLite(class_names=CLASSES, **TINY_MASKRCNN_NET)
+    net.set_inference(score_thresh=0.5)
+    path, _ = export_onnx(net, tmp_path / "runtime.onnx")
+    with pytest.raises(
+        InputError, match=r"score_thresh 0.5, so score_threshold 0.3 .*export.inference.score_thresh=0.3"
+    ):
+        InstanceSegmenter(path, score_threshold=0.3)
+    assert InstanceSegmenter(path, score_threshold=0.5).graph_score_threshold == 0.5
+    assert InstanceSegmenter(path, score_threshold=None).score_threshold < 0
