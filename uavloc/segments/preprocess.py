@@ -2,7 +2,8 @@
 
 A batch of segments is one flat point array ``points`` [N, 3] plus ``seg_index`` [N] (the
 segment of every point, 0..B-1; sorted or not). Everything is vectorised over points and
-segments (bincount / reduceat); nothing loops in Python per point or per segment. Runtime and
+segments (bincount / reduceat); nothing loops in Python per point or per segment. With numba the
+per-point passes run in `preprocess_kernels` (same arithmetic, ~10x faster). Runtime and
 training both call these functions, so a descriptor sees the same grid in both.
 
 Voxel grid (segmappy's design): ``occupancy[b, i, j, k]`` with
@@ -23,6 +24,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from uavloc.segments import preprocess_kernels as kernels
 from uavloc.segments.segmappy_io import flatten_segments, seg_index_from_offsets
 
 DEFAULT_VOXELS = (32, 32, 16)
@@ -88,6 +90,8 @@ def align_to_principal_axis(
     with ``aligned = Rz(-theta) (p - c) + c`` for centroid c; z is unchanged.
     """
     points, seg_index, n_segments = _check_batch(points, seg_index, n_segments)
+    if kernels.HAVE_NUMBA and len(points):
+        return _align_numba(points, seg_index, n_segments)
     mean, counts = segment_means(points, seg_index, n_segments)
     d = points - mean[seg_index]
     n = np.maximum(counts, 1)
@@ -105,6 +109,21 @@ def align_to_principal_axis(
     aligned = np.stack([sign * x, sign * y, d[:, 2]], axis=1) + mean[seg_index]
     theta = (theta + np.pi) % (2 * np.pi) - np.pi
     return aligned, theta
+
+
+def _align_numba(points: np.ndarray, seg_index: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """`align_to_principal_axis` with its per-point passes in numba (same arithmetic, same order)."""
+    points = np.ascontiguousarray(points)
+    counts, sums = kernels.segment_sums(points, seg_index, n)
+    mean = sums / np.maximum(counts, 1)[:, None]
+    moments = kernels.central_moments(points, seg_index, mean, n) / np.maximum(counts, 1)[:, None]
+    theta = 0.5 * np.arctan2(2.0 * moments[:, 1], moments[:, 0] - moments[:, 2])
+    c, s = np.cos(theta), np.sin(theta)
+    _, skew = kernels.rotate(points, seg_index, mean, c, s, np.ones(n), True)
+    flip = skew < 0
+    theta = np.where(flip, theta + np.pi, theta)
+    aligned, _ = kernels.rotate(points, seg_index, mean, c, s, np.where(flip, -1.0, 1.0), False)
+    return aligned, (theta + np.pi) % (2 * np.pi) - np.pi
 
 
 def voxelize(
@@ -130,9 +149,23 @@ def voxelize(
         raise ValueError(
             f"voxels {tuple(vox)} and min_extent_m {tuple(floor_m)} must be positive; fix: e.g. (32, 32, 16), 0.1"
         )
-    lo, hi = _segment_min_max(points, seg_index, n_segments)
+    if center not in ("mean", "min_max", "none"):
+        raise ValueError(f"center must be 'mean', 'min_max' or 'none', got {center!r}; fix: pick one")
+    if kernels.HAVE_NUMBA and len(points):
+        points = np.ascontiguousarray(points)
+        lo, hi = kernels.voxel_minmax(points, seg_index, n_segments)
+        empty = np.bincount(seg_index, minlength=n_segments) == 0
+        lo[empty], hi[empty] = 0.0, 0.0
+    else:
+        lo, hi = _segment_min_max(points, seg_index, n_segments)
     extent = hi - lo
     scale = np.maximum(extent, floor_m)
+    if kernels.HAVE_NUMBA and len(points):
+        shift = np.zeros((n_segments, 3))
+        if center == "min_max":
+            shift = (vox - 1) / 2.0 - (extent / scale * (vox - 1)) / 2.0
+        grid = kernels.fill_grid(points, seg_index, lo, scale, vox, shift, center == "mean")
+        return grid, extent.astype(np.float32)
     # same operation order as segmappy ((p - min) / scale * (V - 1)), so the extreme point lands on V - 1 exactly
     u = (points - lo[seg_index]) / scale[seg_index] * (vox - 1)
     if center == "mean":
@@ -140,8 +173,6 @@ def voxelize(
         u += ((vox - 1) / 2.0 - mean_u)[seg_index]
     elif center == "min_max":
         u += ((vox - 1) / 2.0 - (extent / scale * (vox - 1)) / 2.0)[seg_index]
-    elif center != "none":
-        raise ValueError(f"center must be 'mean', 'min_max' or 'none', got {center!r}; fix: pick one")
     idx = np.floor(u).astype(np.int64)
     inside = np.all((idx >= 0) & (idx < vox), axis=1)
     occupancy = np.zeros((n_segments, *vox.tolist()), dtype=np.float32)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from uavloc.segments import preprocess_kernels as kernels
 from uavloc.segments.preprocess import (
     SEGMAPPY_MIN_EXTENT_M,
     align_to_principal_axis,
@@ -171,3 +172,28 @@ def test_runtime_modules_import_no_training_side():
         [sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).parents[3]
     )
     assert result.returncode == 0, result.stderr
+
+
+@pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba not installed: only the numpy path exists")
+@pytest.mark.parametrize("center", ["mean", "min_max", "none"])
+def test_numba_passes_equal_the_numpy_path_on_a_real_frame(shared_data, monkeypatch, center):
+    """The real TUM depth frame back-projected, cut into 24 image blocks as segments (one empty),
+    shuffled: aligned points, angles, grids and scales bit-equal between the two paths."""
+    from datasets.segmap.rgbd import TUM_K, read_depth_png
+
+    depth = read_depth_png(shared_data / "rgbd_frames" / "TUM_depth.png")
+    v, u = np.nonzero(depth > 0)
+    z = depth[v, u].astype(np.float64)
+    points = np.stack([(u - TUM_K[0, 2]) * z / TUM_K[0, 0], (v - TUM_K[1, 2]) * z / TUM_K[1, 1], z], 1)
+    seg_index = (v // 80) * 8 + u // 80  # 6 x 8 blocks of 80 px
+    seg_index[seg_index == 5] = 7  # segment 5 left empty
+    order = np.random.default_rng(0).permutation(len(points))
+    points, seg_index = points[order], seg_index[order]
+    out = {}
+    for use in (True, False):
+        monkeypatch.setattr(kernels, "HAVE_NUMBA", use)
+        aligned, theta = align_to_principal_axis(points, seg_index, 48)
+        out[use] = (aligned, theta, *voxelize(aligned, seg_index, 48, (32, 32, 16), 0.1, center))
+    for a, b in zip(out[True], out[False]):
+        np.testing.assert_array_equal(a, b)
+    assert out[True][2].sum() > 1000 and out[True][2][5].sum() == 0
