@@ -6,7 +6,9 @@ matching take tens of milliseconds). The buffer keeps, for each IMU sample of th
 measurements captured in that interval. A measurement older than the filter is inserted at its
 capture time; the filter is restored to the state of that interval and every later IMU interval
 and measurement is replayed, so the result equals an EKF that had the measurement on time (tested).
-Measurements older than the buffer are dropped and counted.
+A measurement captured after the newest IMU sample is applied ahead of it and moved into its
+interval when the next samples arrive (same result). Measurements older than the buffer are
+dropped and counted.
 """
 
 from __future__ import annotations
@@ -106,14 +108,26 @@ class DelayedFusion:
         """Propagate to ``t`` with the previous reading, then hold this one."""
         gyro = np.asarray(gyro, dtype=np.float64)
         accel = np.asarray(accel, dtype=np.float64)
+        later: list = []
         if self._entries:
             last = self._entries[-1]
             if t <= last.t:
                 raise InputError(f"IMU sample at {t:.6f} s is not after the previous one ({last.t:.6f} s)")
+            if self.ekf.t > t:  # a measurement captured after this sample came first: redo the interval
+                later = [m for m in last.measurements if m.t >= t]
+                last.measurements = [m for m in last.measurements if m.t < t]
+                self.ekf.restore(last.state)
+                for m in last.measurements:
+                    self.ekf.predict(last.gyro, last.accel, m.t - self.ekf.t)
+                    m.apply(self.ekf)
+                self.replays += 1
             self.ekf.predict(last.gyro, last.accel, t - self.ekf.t)
         elif t > self.ekf.t:  # first reading: cover the gap since initialisation with it
             self.ekf.predict(gyro, accel, t - self.ekf.t)
-        self._entries.append(_Entry(float(t), self.ekf.snapshot(), gyro, accel))
+        self._entries.append(_Entry(float(t), self.ekf.snapshot(), gyro, accel, later))
+        for m in later:  # they belong to the interval this sample starts
+            self.ekf.predict(gyro, accel, m.t - self.ekf.t)
+            m.apply(self.ekf)
         self._times.append(float(t))
         cut = bisect.bisect_left(self._times, t - self.buffer_s)
         if cut > 1:

@@ -160,6 +160,13 @@ def test_late_and_out_of_order_measurements_equal_on_time_fusion(euroc):
     np.testing.assert_allclose(late.p, on_time.p, atol=1e-9)
     np.testing.assert_allclose(late.R, on_time.R, atol=1e-9)
     np.testing.assert_allclose(late.P, on_time.P, atol=1e-12)
+    # early: a measurement stamped up to 30 ms after the newest IMU sample (a real-time loop whose
+    # IMU thread lags) is moved into its own interval when those samples arrive
+    early, fusion_early = run(rng.uniform(-0.03, 0.0, len(base)))
+    assert fusion_early.replays > 0
+    np.testing.assert_allclose(early.p, on_time.p, atol=1e-9)
+    np.testing.assert_allclose(early.R, on_time.R, atol=1e-9)
+    np.testing.assert_allclose(early.P, on_time.P, atol=1e-12)
     ekf = fusion.ekf
     assert fusion.add_measurement(PositionMeasurement(ekf.t - 2.0, ekf.state.p, np.full(3, 0.05))) is None
     assert fusion.dropped_late == 1
