@@ -56,6 +56,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     n.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="config override, e.g. match.k=3"
     )
+    n.add_argument(
+        "--realtime",
+        action="store_true",
+        help="replay the sensors against the wall clock: the front end in two threads takes the newest "
+        "frame and drops stale ones (with --frames; see docs/navigation.md)",
+    )
+    n.add_argument("--speed", type=float, default=1.0, help="--realtime replay rate (1 = as recorded)")
     n.add_argument("--out", required=True, help="output folder")
     n.add_argument("--no-plots", action="store_true")
     n.set_defaults(func=run_navigate)
@@ -137,6 +144,17 @@ def _frames_from_rgbd(folder: str, segmenter: str | None, pixel_stride: int = 1)
     return frames, camera, 0
 
 
+def _captured_rgbd(folder: str, segmenter: str, pixel_stride: int):
+    """An RGB-D sequence decoded into ``CapturedFrame`` s, and a one-thread front end for it."""
+    from .frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence
+    from .realtime import CapturedFrame
+
+    items, camera, scale = read_rgbd_sequence(folder)
+    captured = [CapturedFrame(it.t, *load_rgbd(it, scale)) for it in items]
+    front = SegmentFrontEnd.from_onnx(segmenter, camera, {"pixel_stride": pixel_stride}, intra_op_threads=1)
+    return captured, camera, front
+
+
 def _sensor_yaml(imu_path: Path) -> Path | None:
     folder = imu_path if imu_path.is_dir() else imu_path.parent
     for cand in (folder / "sensor.yaml", folder / "imu0" / "sensor.yaml"):
@@ -148,6 +166,7 @@ def _sensor_yaml(imu_path: Path) -> Path | None:
 def run_navigate(args: argparse.Namespace) -> int:
     from uavloc.imu import ImuCalibration, read_euroc_groundtruth, read_euroc_imu, read_imu_sensor_yaml
     from uavloc.imu.synthetic import Trajectory
+    from uavloc.segments.descriptor import SegmentDescriber
 
     from .config import load_navigation_config
     from .evaluation import dead_reckoning, trajectory_errors
@@ -158,8 +177,13 @@ def run_navigate(args: argparse.Namespace) -> int:
 
     cfg = load_navigation_config(args.config, _overrides(args.set))
     gmap = SegmentMap.load(args.map)
-    describe = _describer(args.descriptor)
-    if args.segments:
+    if args.realtime and not (args.frames and args.segmenter and args.descriptor):
+        raise InputError("--realtime runs the front end live: pass --frames, --segmenter and --descriptor")
+    describe = None if args.realtime else _describer(args.descriptor)
+    if args.realtime:  # decoded into memory first, as a camera driver delivers them
+        captured, camera, front = _captured_rgbd(args.frames, args.segmenter, args.pixel_stride)
+        frames, t0_frames = [], 0
+    elif args.segments:
         frames, camera, t0_frames = load_frames(args.segments)
     else:
         frames, camera, t0_frames = _frames_from_rgbd(args.frames, args.segmenter, args.pixel_stride)
@@ -176,7 +200,7 @@ def run_navigate(args: argparse.Namespace) -> int:
     t0_ns = int(gt.t_ns[0]) if gt is not None else int(imu.t_ns[0])
     imu = imu.slice_time(t0_ns, imu.t_ns[-1] + 1)
     t_imu = imu.seconds(t0_ns)
-    for f in frames:  # frame times are relative to their own origin
+    for f in frames if not args.realtime else captured:  # frame times are relative to their own origin
         f.t = f.t + (t0_frames - t0_ns) * 1e-9
     T_bc = _T_bc(args.camera_to_body)
     nav = Navigator(gmap, camera, T_bc, cfg, describe)
@@ -191,7 +215,13 @@ def run_navigate(args: argparse.Namespace) -> int:
     else:
         raise InputError("no initial state: pass --groundtruth gt.csv or --init x,y,z,qw,qx,qy,qz")
     nav.initialize(0.0, p0, v0, q0)
-    res = run_navigation(nav, imu, t_imu, frames)
+    if args.realtime:
+        from .realtime import run_realtime
+
+        stages = front.stages(SegmentDescriber(args.descriptor, intra_op_threads=1).describe)
+        res = run_realtime(nav, imu, t_imu, captured, stages, speed=args.speed)
+    else:
+        res = run_navigation(nav, imu, t_imu, frames)
     summary = {"config": cfg.to_dict(), "stats": res.stats, "map_segments": len(gmap)}
     kinds = [r["kind"] for r in res.diagnostics]
     summary["updates"] = {k: kinds.count(k) for k in ("pose", "landmarks", "none")}
@@ -209,7 +239,13 @@ def run_navigate(args: argparse.Namespace) -> int:
         summary["imu_only_final_error_m"] = float(np.linalg.norm(dr[inside][-1] - gt_p[inside][-1]))
     paths = write_run(args.out, res, t0_ns, summary)
     plots = [] if args.no_plots else plot_run(Path(args.out) / "plots", res, gt_p, dr)
-    line = f"{len(res.diagnostics)} frames, {summary['accepted']} updates accepted, {res.stats['realtime_factor']:.1f}x real time"
+    if args.realtime:
+        st = res.stats
+        line = (f"real time: {st['frames_processed']} of {st['frames_offered']} frames processed "
+                f"({st['processed_hz']:.1f} Hz), latency median {1000 * st['latency_s']['median']:.0f} ms, "
+                f"IMU lag p99 {1000 * st['imu_lag_s']['p99']:.1f} ms, {summary['accepted']} updates accepted")  # fmt: skip
+    else:
+        line = f"{len(res.diagnostics)} frames, {summary['accepted']} updates accepted, back end {res.stats['realtime_factor']:.1f}x real time"
     if "errors" in summary:
         line += f"; position RMSE {summary['errors']['position_rmse_m']:.3f} m"
     print(line)

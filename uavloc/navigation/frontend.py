@@ -85,11 +85,13 @@ class SegmentFrontEnd:
 
     @classmethod
     def from_onnx(cls, model_path: str | os.PathLike, camera: PinholeCamera, extraction: dict | None = None,
-                  score_threshold: float = 0.5) -> SegmentFrontEnd:  # fmt: skip
+                  score_threshold: float = 0.5, intra_op_threads: int | None = None) -> SegmentFrontEnd:  # fmt: skip
         """With the exported Mask R-CNN-lite (refuses another family's ONNX)."""
         from uavloc.instseg.segmenter import InstanceSegmenter
 
-        seg = InstanceSegmenter(model_path, score_threshold=score_threshold)
+        seg = InstanceSegmenter(
+            model_path, score_threshold=score_threshold, intra_op_threads=intra_op_threads
+        )
 
         def run(rgb: np.ndarray):
             det = seg(rgb)
@@ -100,9 +102,29 @@ class SegmentFrontEnd:
     def __call__(
         self, rgb: np.ndarray, depth_m: np.ndarray, t: float, T_wc: np.ndarray | None = None
     ) -> FrameSegments:
+        return self.segments_from_masks(self.masks(rgb), rgb, depth_m, t, T_wc)
+
+    def stages(self, describe: Callable[[list[np.ndarray]], np.ndarray] | None = None) -> list[Callable]:
+        """The front end as two pipeline stages for ``realtime.run_realtime``: a ``CapturedFrame`` ->
+        its masks (the segmenter), then masks + depth -> ``FrameSegments`` with descriptors."""
+
+        def segment(frame):
+            return frame, self.masks(frame.rgb)
+
+        def extract(item):
+            frame, out = item
+            segments = self.segments_from_masks(out, frame.rgb, frame.depth_m, frame.t)
+            if describe is not None:
+                segments.descriptors = np.asarray(describe(segments.segments()), dtype=np.float32)
+            return segments
+
+        return [segment, extract]
+
+    def segments_from_masks(self, out: tuple, rgb: np.ndarray, depth_m: np.ndarray, t: float,
+                            T_wc: np.ndarray | None = None) -> FrameSegments:  # fmt: skip
+        """The mask source's output ``(masks, labels, scores[, instance ids])`` + depth -> segments."""
         from uavloc.segments.extraction import extract_segments
 
-        out = self.masks(rgb)
         masks, labels, scores = out[:3]
         ids = out[3] if len(out) > 3 else None
         segs = extract_segments(masks, labels, scores, depth_m, self.camera.K, np.eye(4), rgb, self.config,

@@ -30,6 +30,7 @@ __all__ = ["Navigator", "NavigationResult", "run_navigation"]
 DIAG_FIELDS = (
     "t", "n_segments", "n_candidates", "n_matches", "n_low_overlap", "n_correct", "kind", "pnp_inliers", "pnp_rms_px",
     "accepted", "mahalanobis2", "gate", "p_pred_x", "p_pred_y", "p_pred_z", "p_meas_x", "p_meas_y", "p_meas_z",
+    "latency_s",
 )  # fmt: skip
 
 
@@ -267,6 +268,7 @@ def run_navigation(
             if frames[order[j]].t >= navigator.fusion.oldest_time:  # older: before the run started
                 f0 = time.perf_counter()
                 rows.append(navigator.add_frame(frames[order[j]]))
+                rows[-1]["latency_s"] = latency
                 frame_time += time.perf_counter() - f0
             j += 1
         navigator.add_imu(float(t_imu[i]), imu.gyro[i], imu.accel[i])

@@ -1,0 +1,92 @@
+"""run_realtime: the loop against the wall clock with a threaded front end that drops stale frames."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from uavloc.navigation.config import NavigationConfig
+from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors
+from uavloc.navigation.pipeline import Navigator, run_navigation
+from uavloc.navigation.realtime import run_realtime
+from uavloc.navigation.synthetic_scene import make_synthetic_flight
+
+
+@pytest.fixture(scope="module")
+def flight():
+    return make_synthetic_flight(duration_s=6.0, seed=1)
+
+
+def _navigator(flight) -> Navigator:
+    nav = Navigator(flight.global_map, flight.camera, flight.T_bc, NavigationConfig())
+    tr = flight.truth
+    nav.initialize(0.0, tr.p[0], tr.v[0], tr.q[0])
+    return nav
+
+
+def _sleeping(seconds: float):
+    def stage(frame):
+        time.sleep(seconds)  # a front-end stage of known cost (the frames already hold segments)
+        return frame
+
+    return stage
+
+
+def test_a_slow_front_end_drops_stale_frames_and_the_filter_still_tracks(flight):
+    tr = flight.truth
+    # 2x replay: a frame every 17 ms of wall time against a 2-stage front end of 80 + 20 ms per frame
+    res = run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames,
+                       [_sleeping(0.08), _sleeping(0.02)], speed=2.0)  # fmt: skip
+    st = res.stats
+    assert st["frames_offered"] == len(flight.frames)
+    # at most 12.5 frames per wall second get through the 80 ms stage; the rest wait and are replaced
+    assert st["frames_processed"] <= 12.5 * st["wall_s"] + 1 and st["frames_dropped"] > 0.6 * len(
+        flight.frames
+    )
+    assert (
+        st["frames_processed"] + st["frames_dropped"] >= len(flight.frames) - 3
+    )  # <= 3 in flight at the end
+    # latency (sensor s) at least the two stages at 2x; the diagnostics rows carry it per frame
+    assert st["latency_s"]["median"] >= 0.2 * 0.99 and len(res.diagnostics) == st["frames_processed"]
+    assert all(r["latency_s"] >= 0.199 for r in res.diagnostics)
+    assert st["stage_ms"][0] >= 80 and st["stage_ms"][1] >= 20
+    times = [r["t"] for r in res.diagnostics]
+    assert times == sorted(times) and len(set(times)) == len(times)  # newest first: never an older frame
+    err = trajectory_errors(flight.t_imu, res.p, res.q, tr)
+    p_dr, q_dr = dead_reckoning(flight.imu, flight.t_imu, tr.p[0], tr.v[0], tr.q[0])
+    dr = trajectory_errors(flight.t_imu, p_dr, q_dr, tr)
+    assert err["position_rmse_m"] < 0.3 and dr["position_rmse_m"] > 3 * err["position_rmse_m"]
+    assert res.stats["replays"] > 0 and res.stats["spd_repairs"] == 0  # late frames enter by replay
+
+
+def test_a_fast_front_end_sees_every_frame_like_the_offline_loop(flight):
+    tr = flight.truth
+    res = run_realtime(
+        _navigator(flight), flight.imu, flight.t_imu, flight.frames, [_sleeping(0.001)], speed=3.0
+    )
+    offline = run_navigation(_navigator(flight), flight.imu, flight.t_imu, flight.frames)
+    assert res.stats["frames_processed"] >= 0.9 * len(flight.frames)
+    rt = trajectory_errors(flight.t_imu, res.p, res.q, tr)["position_rmse_m"]
+    off = trajectory_errors(flight.t_imu, offline.p, offline.q, tr)["position_rmse_m"]
+    assert rt < 1.5 * off + 0.01, (rt, off)
+
+
+def test_a_failing_stage_raises_in_the_caller(flight):
+    def broken(frame):
+        raise ValueError("segmenter exploded")
+
+    with pytest.raises(ValueError, match="segmenter exploded"):
+        run_realtime(
+            _navigator(flight), flight.imu, flight.t_imu, flight.frames, [broken, _sleeping(0.0)], speed=4.0
+        )
+
+
+def test_bad_arguments(flight):
+    nav = Navigator(flight.global_map, flight.camera, flight.T_bc, NavigationConfig())
+    with pytest.raises(Exception, match="initialise"):
+        run_realtime(nav, flight.imu, flight.t_imu, flight.frames, [_sleeping(0.0)])
+    with pytest.raises(Exception, match="speed"):
+        run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames, [_sleeping(0.0)], speed=0)
+    with pytest.raises(Exception, match="stage"):
+        run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames, [])
