@@ -52,6 +52,12 @@ VARIANTS = {
     "mobileone_s2_fpn_64": ("mobileone_s2_fpn", ["model.net.fpn_channels=64"]),
     "mobileone_s2_fpn_96": ("mobileone_s2_fpn", ["model.net.fpn_channels=96"]),
     "mobileone_s3_fpn_64": ("mobileone_s3_fpn", ["model.net.fpn_channels=64"]),
+    # the reference's box head and four-conv mask head on S1's FPN 128: in a runtime graph
+    # (export.inference.score_thresh=0.5) the mask head runs only on the kept detections
+    "mobileone_s1_fpn_heads": (
+        "mobileone_s1_fpn",
+        ["model.net.representation_size=1024", "model.net.mask_head_layers=[256,256,256,256]"],
+    ),
 }
 
 

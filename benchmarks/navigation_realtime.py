@@ -55,7 +55,7 @@ def main() -> None:
     ap.add_argument("--speed", type=float, default=1.0, help="replay rate (1 = as recorded)")
     ap.add_argument("--skip-sequential", action="store_true", help="only the real-time run")
     ap.add_argument(
-        "--worker-niceness", type=int, default=5, help="front-end threads' nice offset (0 = none)"
+        "--worker-niceness", type=int, default=0, help="front-end threads' nice offset (0 = none)"
     )
     ap.add_argument(
         "--repeats", type=int, default=1, help="real-time runs (frame selection varies run to run)"

@@ -2,7 +2,7 @@
 
     python benchmarks/segmap_runtime_throughput.py --model logs/export/demo/demo.onnx [--points 1000]
 
-Times the runtime's whole path (PCA alignment + voxelisation in numpy, then onnxruntime) and the
+Times the runtime's whole path (PCA alignment + voxelisation, numba or with UAVLOC_NO_NUMBA=1 numpy, then onnxruntime) and the
 two parts separately, over synthetic segments of about ``--points`` points each. Median of
 ``--repeats`` runs after one warm-up.
 """

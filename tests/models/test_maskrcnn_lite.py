@@ -190,6 +190,19 @@ def test_set_inference_bakes_test_time_settings_into_the_graph(tmp_path):
     ]
     assert set(np.round(scores.astype(float), 2)) == {0.09, 0.24, 0.64}
     cut = 0.2  # drops the 0.09 detections
+    boxes, labels, all_scores = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(
+        None, {"image": image}
+    )[:3]
+    net.set_inference(score_thresh=cut)  # alone: the same detections as the full graph's above the cut
+    cut_path, _ = export_onnx(net, tmp_path / "cut.onnx")
+    got_boxes, got_labels, _ = ort.InferenceSession(str(cut_path), providers=["CPUExecutionProvider"]).run(
+        None, {"image": image}
+    )[:3]
+    keep = all_scores > cut
+    want = sorted(zip(labels[keep].tolist(), np.round(boxes[keep], 3).tolist()))
+    assert keep.sum() < len(all_scores) and want == sorted(
+        zip(got_labels.tolist(), np.round(got_boxes, 3).tolist())
+    )
     net.set_inference(
         score_thresh=cut, detections_per_img=5, rpn_post_nms_top_n=12, min_size=80, max_size=100
     )

@@ -136,16 +136,17 @@ def run_realtime(
     frames: Sequence[CapturedFrame],
     stages: Sequence[Stage],
     speed: float = 1.0,
-    worker_niceness: int = 5,
+    worker_niceness: int = 0,
 ) -> NavigationResult:
     """Replay ``imu`` (body frame, times ``t_imu`` s) and ``frames`` against the wall clock through
     the front-end ``stages`` (the first takes a :class:`CapturedFrame`, the last returns
     :class:`FrameSegments` with descriptors) into ``navigator`` (initialised).
 
-    ``speed`` > 1 replays faster than recorded (a slower machine's budget). ``worker_niceness``
-    lowers the front-end threads' priority (Linux) so the IMU and filter thread runs first when
-    three threads share two cores: on the 2-core box it halved the IMU lag's p99
-    (``benchmarks/navigation_realtime.py --worker-niceness 0``). ``stats`` adds
+    ``speed`` > 1 replays faster than recorded (a slower machine's budget). ``worker_niceness`` > 0
+    lowers the front-end threads' priority (Linux) so that the IMU and filter thread runs first
+    when three threads share two cores; on the 2-core box 5 trimmed the IMU lag's p99 from 15-18 to
+    13-16 ms and cost 1-2 processed frames/s (``benchmarks/navigation_realtime.py --worker-niceness``),
+    so it is off by default. ``stats`` adds
     ``frames_offered``, ``frames_processed``, ``frames_dropped``, ``latency_s`` (capture -> update
     applied: median, p95, max), ``imu_lag_s`` (sample time -> processed, in sensor seconds:
     median, p99, max), ``stage_ms`` (mean busy ms per frame of each stage) and ``processed_hz``.
