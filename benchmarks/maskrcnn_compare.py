@@ -12,7 +12,8 @@ same steps, batch and schedule (the ResNet-50 reference with torchvision's full 
 box head 1024, four 256-channel mask convs; the lite ones with the config's lite heads);
 ``report`` exports each best checkpoint (``python -m export``), scores PyTorch and onnxruntime
 segm/bbox mAP on the test rooms with pycocotools (the export parity by mAP), and times the ONNX
-graph on the CPU at 640x480 (a re-export of the same weights with ``min_size 480, max_size 640``).
+graph on the CPU at 640x480 (a re-export of the same weights with ``min_size 480, max_size 640``,
+and with ``--graph-score-thresh 0.5`` the runtime's score cut inside the graph, for every model).
 The goal of issue 8: lite segm mAP >= 90% of the reference at <= 1/3 of its ONNX CPU latency.
 """
 
@@ -186,10 +187,12 @@ def _export_640(task, a, backbone: str) -> Path:
     from export.onnx_export import export_onnx
 
     net = copy.deepcopy(task.plain_net).eval()
-    net.set_inference(min_size=480, max_size=640)
+    net.set_inference(min_size=480, max_size=640, score_thresh=a.graph_score_thresh)
     net.export_size = (480, 640)
     net.export_masks = a.export_masks
-    suffix = "" if a.export_masks == "roi" else "_image"
+    suffix = ("" if a.export_masks == "roi" else "_image") + (
+        "" if a.graph_score_thresh is None else f"_thresh{a.graph_score_thresh:g}"
+    )
     path = Path(a.logs) / "export" / f"bench_{backbone}_640{suffix}.onnx"
     export_onnx(net, path)
     return path
@@ -233,7 +236,8 @@ def stage_latency(a) -> None:
         paths[backbone] = _export_640(task, a, backbone)
     lat = _latencies(paths, a)
     rows = [[name, v["ms"], v["graph_detections"], v["MB"]] for name, v in lat.items()]
-    print_table(f"Mask R-CNN runtime latency at 640x480 ({a.export_masks} masks), {a.threads} thread(s), "
+    print_table(f"Mask R-CNN runtime latency at 640x480 ({a.export_masks} masks, graph score_thresh "
+                f"{a.graph_score_thresh or 'as trained'}), {a.threads} thread(s), "
                 f"latest checkpoints; {machine()}", ["backbone", "ms @640", "graph dets", "MB"], rows)  # fmt: skip
 
 
@@ -269,7 +273,8 @@ def stage_report(a) -> None:
     rows = [[name, *row.values()] for name, row in summary.items()]
     print_table(
         f"Mask R-CNN on synthetic indoor rooms ({a.width}x{a.height}, {a.epochs} epochs, batch {a.batch}); "
-        f"runtime latency at 640x480 ({a.export_masks} masks, models timed in turn), {a.threads} thread(s); {machine()}",
+        f"runtime latency at 640x480 ({a.export_masks} masks, graph score_thresh {a.graph_score_thresh or 'as trained'}, "
+        f"models timed in turn), {a.threads} thread(s); {machine()}",
         [
             "backbone",
             "segm mAP",
@@ -325,6 +330,11 @@ def main() -> None:
     p.add_argument(
         "--no-latency", dest="latency", action="store_false", help="skip the 640x480 re-export timing"
     )
+    p.add_argument(
+        "--graph-score-thresh", type=float, default=None,
+        help="timed graphs exported with export.inference.score_thresh (0.5 = the runtime's: same "
+             "detections, the mask head only on the kept ones); default: as trained (0.05)",
+    )  # fmt: skip
     p.add_argument(
         "--max-time", default="", help="equal wall budget DD:HH:MM:SS, trained in parallel (else --epochs)"
     )
