@@ -41,7 +41,8 @@ loss:
 weight_decay: 0.0005
 nominal_batch_size: 64
 # Linear warm-up (epochs, at least warmup_min_steps steps; biases start at warmup_bias_lr_ratio x lr),
-# then cosine or linear decay to final_lr_ratio x lr.
+# then cosine or linear decay to final_lr_ratio x lr. Ultralytics' warmup_bias_lr (0.1) is absolute:
+# its recipe at AdamW lr 0.00125 is ratio 80 here (docs/detector.md, "The biases' warm-up").
 lr_schedule: cosine
 final_lr_ratio: 0.01
 warmup_epochs: 3.0
