@@ -10,22 +10,12 @@ DESIGN.md's cost note), weight by the robust derivative and the confidences, and
 from __future__ import annotations
 
 import logging
-import os
 
 import numpy as np
 
+from uavloc.numba_support import HAVE_NUMBA, numba  # numpy paths run without it
+
 log = logging.getLogger(__name__)
-
-try:  # numba is optional: without it (or with UAVLOC_NO_NUMBA=1) the numpy path runs
-    if os.environ.get("UAVLOC_NO_NUMBA"):
-        raise ImportError("disabled by UAVLOC_NO_NUMBA")
-    import numba
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - depends on the install
-    numba = None
-    HAVE_NUMBA = False
-
 
 ROBUST_CODES = {"l2": 0, "huber": 1, "cauchy": 2, "barron": 3}
 

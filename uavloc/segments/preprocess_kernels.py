@@ -11,19 +11,9 @@ with the filter. Without numba (or with ``UAVLOC_NO_NUMBA=1``) the numpy path ru
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-try:
-    if os.environ.get("UAVLOC_NO_NUMBA"):
-        raise ImportError("disabled by UAVLOC_NO_NUMBA")
-    import numba
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - depends on the install
-    numba = None
-    HAVE_NUMBA = False
+from uavloc.numba_support import HAVE_NUMBA, numba  # numpy paths run without it
 
 __all__ = ["HAVE_NUMBA", "segment_sums", "central_moments", "rotate", "voxel_minmax", "fill_grid"]
 
