@@ -206,6 +206,27 @@ TINY_MASKRCNN_NET = dict(
     box_detections_per_img=8,
     export_size=(72, 96),
 )
+INDOOR_CLASSES = ["Box", "Building", "Computer", "Table", "Chair", "People", "Other"]
+
+
+def tiny_maskrcnn_that_detects(**net):
+    """An untrained tiny Mask R-CNN-lite that always finds something: box regressors zeroed (boxes =
+    anchors) and mask logits set to fill each box, so there are segments to extract."""
+    import torch
+
+    from models.maskrcnn_lite import MaskRCNNLite
+
+    torch.manual_seed(0)
+    model = MaskRCNNLite(class_names=INDOOR_CLASSES, **{**TINY_MASKRCNN_NET, **net})
+    for layer in (model.detector.rpn.head.bbox_pred, model.detector.roi_heads.box_predictor.bbox_pred):
+        torch.nn.init.zeros_(layer.weight)
+        torch.nn.init.zeros_(layer.bias)
+    logits = model.detector.roi_heads.mask_predictor.mask_fcn_logits
+    torch.nn.init.zeros_(logits.weight)
+    torch.nn.init.constant_(logits.bias, 4.0)
+    return model
+
+
 TINY_MASKRCNN = [
     *(
         f"model.net.{k}={list(v) if isinstance(v, tuple) else v}".replace(" ", "")

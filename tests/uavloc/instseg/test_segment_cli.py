@@ -10,7 +10,7 @@ import torch
 
 from export.onnx_export import export_onnx
 from models.maskrcnn_lite import MaskRCNNLite
-from tests.conftest import TINY_MASKRCNN_NET, TINY_SEGMAP_NET
+from tests.conftest import INDOOR_CLASSES, TINY_MASKRCNN_NET, TINY_SEGMAP_NET, tiny_maskrcnn_that_detects
 from uavloc.cli import main
 from uavloc.errors import InputError, ModelFileError
 from uavloc.geometry.camera import PinholeCamera
@@ -19,19 +19,12 @@ from uavloc.instseg.rle import decode
 from uavloc.instseg.segmenter import InstanceSegmenter
 from uavloc.segments.segmappy_io import read_segment_set
 
-CLASSES = ["Box", "Building", "Computer", "Table", "Chair", "People", "Other"]
+CLASSES = INDOOR_CLASSES
 
 
 @pytest.fixture(scope="module")
 def tiny_onnx(tmp_path_factory):
-    torch.manual_seed(0)
-    net = MaskRCNNLite(class_names=CLASSES, box_score_thresh=0.0, **TINY_MASKRCNN_NET)
-    for layer in (net.detector.rpn.head.bbox_pred, net.detector.roi_heads.box_predictor.bbox_pred):
-        torch.nn.init.zeros_(layer.weight)  # untrained boxes = anchors: always some detections
-        torch.nn.init.zeros_(layer.bias)
-    logits = net.detector.roi_heads.mask_predictor.mask_fcn_logits
-    torch.nn.init.zeros_(logits.weight)  # masks fill their boxes: segments to extract
-    torch.nn.init.constant_(logits.bias, 4.0)
+    net = tiny_maskrcnn_that_detects(box_score_thresh=0.0)
     path, _ = export_onnx(net, tmp_path_factory.mktemp("onnx") / "maskrcnn.onnx")
     return path, net
 

@@ -7,12 +7,10 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
 from export.onnx_export import export_onnx
-from models.maskrcnn_lite import MaskRCNNLite
 from models.segmap import SegMapNet
-from tests.conftest import TINY_MASKRCNN_NET, TINY_SEGMAP_NET
+from tests.conftest import TINY_SEGMAP_NET, tiny_maskrcnn_that_detects
 from uavloc.cli import main
 from uavloc.geometry import invert, matrix_to_quat
 from uavloc.imu.euroc import GroundTruth, write_euroc_groundtruth, write_euroc_imu
@@ -20,20 +18,11 @@ from uavloc.imu.synthetic import Trajectory, synthesize_imu
 from uavloc.instseg.rgbd_io import read_poses
 from uavloc.navigation.synthetic_scene import T_BC_FORWARD
 
-CLASSES = ["Box", "Building", "Computer", "Table", "Chair", "People", "Other"]
-
 
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
-    torch.manual_seed(0)
     out = tmp_path_factory.mktemp("models")
-    net = MaskRCNNLite(class_names=CLASSES, **TINY_MASKRCNN_NET)
-    for layer in (net.detector.rpn.head.bbox_pred, net.detector.roi_heads.box_predictor.bbox_pred):
-        torch.nn.init.zeros_(layer.weight)  # untrained boxes = anchors: always some detections
-        torch.nn.init.zeros_(layer.bias)
-    logits = net.detector.roi_heads.mask_predictor.mask_fcn_logits
-    torch.nn.init.zeros_(logits.weight)  # masks fill their boxes: segments to extract
-    torch.nn.init.constant_(logits.bias, 4.0)
+    net = tiny_maskrcnn_that_detects()
     net.set_inference(score_thresh=0.5)  # a runtime graph
     seg, _ = export_onnx(net, out / "maskrcnn.onnx")
     desc, _ = export_onnx(SegMapNet(**TINY_SEGMAP_NET), out / "segmap.onnx")
