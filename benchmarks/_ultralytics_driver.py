@@ -39,7 +39,7 @@ def main() -> None:
     model.train(
         data=args["data"], epochs=args["epochs"], imgsz=args["image_size"], batch=args["batch"],
         workers=args["workers"], pretrained=False, amp=False, plots=False, device="cpu",
-        project=args["project"], name="train", exist_ok=True, close_mosaic=args["close_mosaic"], seed=0,
+        project=args["project"], name="train", exist_ok=True, close_mosaic=args["close_mosaic"], seed=int(args.get("seed", 0)),
         optimizer=args.get("optimizer", "auto"), val=bool(args.get("val", True)), verbose=False,
     )  # fmt: skip
     train_s = time.perf_counter() - start

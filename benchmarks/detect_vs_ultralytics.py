@@ -66,6 +66,10 @@ def main() -> None:
         "--ours-run", default=None, help="run name of ours (default bench_ours_<modality>[_p2]<tag>)"
     )
     p.add_argument("--ours-overrides", nargs="*", default=[], help="extra key=value for our training run")
+    p.add_argument(
+        "--seed", type=int, default=None,
+        help="training seed of both runs (default: ours the config's 42, Ultralytics its 0)",
+    )  # fmt: skip
     args = p.parse_args()
 
     from datasets.detect.datamodule import DetectDataModule
@@ -90,7 +94,8 @@ def main() -> None:
              f"trainer.max_epochs={args.epochs}", f"data.augment.close_mosaic={args.close_mosaic}",
              f"data.batch_size={args.batch}", f"data.num_workers={args.workers}", "model.warmup_epochs=0.5",
              "model.warmup_min_steps=10", "overwrite=true", "test=false", "callbacks.progress_bar=null",
-             *([f"model.net.width_multiple={args.width}"] if args.width else []), *args.ours_overrides],
+             *([f"model.net.width_multiple={args.width}"] if args.width else []),
+             *([f"seed={args.seed}"] if args.seed is not None else []), *args.ours_overrides],
             env,
         )  # fmt: skip
 
@@ -116,7 +121,7 @@ def main() -> None:
             "data": str(bench / "data.yaml"), "epochs": args.epochs, "image_size": args.image_size, "batch": args.batch,
             "workers": args.workers, "project": str(bench / "ultralytics_runs"), "close_mosaic": args.close_mosaic,
             "test_list": str(bench / "test.txt"), "out": str(ultra_json), "width": args.width,
-            "val": not args.ultralytics_no_val,
+            "val": not args.ultralytics_no_val, "seed": 0 if args.seed is None else args.seed,
         }  # fmt: skip
         _run(
             [
