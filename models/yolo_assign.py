@@ -2,10 +2,13 @@
 
 For every ground-truth box, candidate anchors are those whose centres fall inside it (or, with
 ``center_radius > 0``, within that many strides of its centre: tiny targets of 2-6 px otherwise
-often contain no anchor centre at all). Each candidate scores ``t = s^alpha * IoU^beta`` (s = the
-predicted probability of the box's class); the ``topk`` best become positives, an anchor claimed
-by several boxes keeps the one it overlaps most, and soft targets are ``t`` normalised so that each
-box's best anchor gets that box's best IoU.
+often contain no anchor centre at all). The stride is each anchor's own level's
+(``center_radius_stride="own"``) or the finest level's at every level (``"finest"``): with its
+own stride a coarse level's anchors up to 32 px away become candidates of an 8 px box, whose
+distances its DFL bins (one stride each) resolve poorly. Each candidate scores
+``t = s^alpha * IoU^beta`` (s = the predicted probability of the box's class); the ``topk`` best
+become positives, an anchor claimed by several boxes keeps the one it overlaps most, and soft
+targets are ``t`` normalised so that each box's best anchor gets that box's best IoU.
 """
 
 from __future__ import annotations
@@ -47,11 +50,15 @@ class TaskAlignedAssigner(torch.nn.Module):
         alpha: float = 0.5,
         beta: float = 6.0,
         center_radius: float = 0.0,
+        center_radius_stride: str = "own",
         eps: float = 1e-9,
     ):
         super().__init__()
+        if center_radius_stride not in ("own", "finest"):
+            raise ValueError(f"center_radius_stride must be 'own' or 'finest', got {center_radius_stride!r}")
         self.topk, self.alpha, self.beta = int(topk), float(alpha), float(beta)
         self.center_radius, self.eps = float(center_radius), float(eps)
+        self.center_radius_stride = center_radius_stride
 
     @torch.no_grad()
     def forward(
@@ -120,7 +127,8 @@ class TaskAlignedAssigner(torch.nn.Module):
         x1y1, x2y2 = gt.unsqueeze(2).chunk(2, -1)  # [B,M,1,2]
         if self.center_radius > 0:
             centre = (x1y1 + x2y2) / 2
-            r = self.center_radius * strides.view(1, 1, -1, 1)  # per anchor's own level
+            unit = strides.amin() if self.center_radius_stride == "finest" else strides.view(1, 1, -1, 1)
+            r = self.center_radius * unit
             x1y1 = torch.minimum(x1y1, centre - r)
             x2y2 = torch.maximum(x2y2, centre + r)
         p = points.view(1, 1, -1, 2)

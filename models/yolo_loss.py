@@ -46,10 +46,11 @@ class YoloLoss(nn.Module):
         alpha: float = 0.5,
         beta: float = 6.0,
         center_radius: float = 0.0,
+        center_radius_stride: str = "own",
     ):
         super().__init__()
         self.box_gain, self.cls_gain, self.dfl_gain = float(box_gain), float(cls_gain), float(dfl_gain)
-        self.assigner = TaskAlignedAssigner(topk, alpha, beta, center_radius)
+        self.assigner = TaskAlignedAssigner(topk, alpha, beta, center_radius, center_radius_stride)
 
     @staticmethod
     def pad_targets(

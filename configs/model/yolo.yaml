@@ -28,7 +28,8 @@ scheduler: null
 scheduler_interval: step
 compile: false
 # YOLOv8 loss gains and task-aligned assigner; center_radius > 0 also lets anchors within that many
-# strides of a tiny box's centre be candidates (0 = Ultralytics' centre-inside-box rule).
+# strides of a tiny box's centre be candidates (0 = Ultralytics' centre-inside-box rule), in units of
+# each anchor's own level's stride (center_radius_stride: own) or of the finest level's (finest).
 loss:
   box_gain: 7.5
   cls_gain: 0.5
@@ -37,6 +38,7 @@ loss:
   alpha: 0.5
   beta: 6.0
   center_radius: 0.0
+  center_radius_stride: own
 # Applied to conv/linear weights only (not norms, not biases), scaled by batch / nominal_batch_size.
 weight_decay: 0.0005
 nominal_batch_size: 64

@@ -128,6 +128,23 @@ def test_task_aligned_assigner_picks_topk_inside_the_box_and_the_centre_radius_r
     assert fg0.sum() == 0 and fg1.sum() > 0
 
 
+def test_centre_radius_in_the_finest_stride_keeps_coarse_anchors_away_from_tiny_boxes():
+    """An 8 px box: in its own stride (32 px) every stride-32 anchor near it is a candidate; in 8 px none."""
+    pts, strides = make_anchors([(8, 8), (2, 2)], (8, 32), torch.device("cpu"), torch.float32)
+    pts = pts * strides  # pixels
+    on_p3 = strides[:, 0] == 8
+    gt = torch.tensor([[[30.0, 14.0, 38.0, 22.0]]])  # centre (34, 18), no anchor at a tie distance
+    dist = (pts - torch.tensor([34.0, 18.0])).abs().amax(1)  # Chebyshev distance to the centre
+    own = TaskAlignedAssigner(center_radius=1.0)._candidates(pts, strides, gt)[0, 0].bool()
+    finest = TaskAlignedAssigner(center_radius=1.0, center_radius_stride="finest")
+    fine = finest._candidates(pts, strides, gt)[0, 0].bool()
+    assert torch.equal(own, dist < strides[:, 0]) and torch.equal(fine, dist < 8)
+    assert own[~on_p3].all() and not fine[~on_p3].any()  # all four stride-32 anchors, then none
+    assert torch.equal(fine[on_p3], own[on_p3]) and fine.sum() == 4  # the 2x2 stride-8 anchors around it
+    with pytest.raises(ValueError, match="center_radius_stride"):
+        TaskAlignedAssigner(center_radius_stride="coarsest")
+
+
 def test_pad_targets_groups_boxes_by_image():
     targets = torch.tensor([[1, 0, 1, 1, 2, 2], [0, 2, 3, 3, 4, 4], [1, 1, 5, 5, 6, 6]], dtype=torch.float32)
     labels, boxes, mask = YoloLoss.pad_targets(targets, 3)
