@@ -2,10 +2,11 @@
 
 For every ground-truth box, candidate anchors are those whose centres fall inside it (or, with
 ``center_radius > 0``, within that many strides of its centre: tiny targets of 2-6 px otherwise
-often contain no anchor centre at all). The stride is each anchor's own level's
-(``center_radius_stride="own"``) or the finest level's at every level (``"finest"``): with its
-own stride a coarse level's anchors up to 32 px away become candidates of an 8 px box, whose
-distances its DFL bins (one stride each) resolve poorly. Each candidate scores
+often contain no anchor centre at all). The radius is in the finest level's stride at every level
+(``center_radius_stride="finest"``, the default) or in each anchor's own level's (``"own"``). With
+its own stride a coarse level's anchors up to 32 px away become candidates of an 8 px box, whose
+distances its DFL bins (one stride each) resolve poorly; on the real Halmstad clips "finest" scored
+higher on targets under 32 px (docs/detector.md). Each candidate scores
 ``t = s^alpha * IoU^beta`` (s = the predicted probability of the box's class); the ``topk`` best
 become positives, an anchor claimed by several boxes keeps the one it overlaps most, and soft
 targets are ``t`` normalised so that each box's best anchor gets that box's best IoU.
@@ -50,7 +51,7 @@ class TaskAlignedAssigner(torch.nn.Module):
         alpha: float = 0.5,
         beta: float = 6.0,
         center_radius: float = 0.0,
-        center_radius_stride: str = "own",
+        center_radius_stride: str = "finest",
         eps: float = 1e-9,
     ):
         super().__init__()

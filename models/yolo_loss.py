@@ -46,7 +46,7 @@ class YoloLoss(nn.Module):
         alpha: float = 0.5,
         beta: float = 6.0,
         center_radius: float = 0.0,
-        center_radius_stride: str = "own",
+        center_radius_stride: str = "finest",
     ):
         super().__init__()
         self.box_gain, self.cls_gain, self.dfl_gain = float(box_gain), float(cls_gain), float(dfl_gain)

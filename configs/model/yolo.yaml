@@ -29,7 +29,8 @@ scheduler_interval: step
 compile: false
 # YOLOv8 loss gains and task-aligned assigner; center_radius > 0 also lets anchors within that many
 # strides of a tiny box's centre be candidates (0 = Ultralytics' centre-inside-box rule), in units of
-# each anchor's own level's stride (center_radius_stride: own) or of the finest level's (finest).
+# the finest level's stride at every level (center_radius_stride: finest) or of each anchor's own
+# level's (own: coarse levels then claim tiny boxes they localise poorly; docs/detector.md).
 loss:
   box_gain: 7.5
   cls_gain: 0.5
@@ -38,7 +39,7 @@ loss:
   alpha: 0.5
   beta: 6.0
   center_radius: 0.0
-  center_radius_stride: own
+  center_radius_stride: finest
 # Applied to conv/linear weights only (not norms, not biases), scaled by batch / nominal_batch_size.
 weight_decay: 0.0005
 nominal_batch_size: 64

@@ -135,9 +135,9 @@ def test_centre_radius_in_the_finest_stride_keeps_coarse_anchors_away_from_tiny_
     on_p3 = strides[:, 0] == 8
     gt = torch.tensor([[[30.0, 14.0, 38.0, 22.0]]])  # centre (34, 18), no anchor at a tie distance
     dist = (pts - torch.tensor([34.0, 18.0])).abs().amax(1)  # Chebyshev distance to the centre
-    own = TaskAlignedAssigner(center_radius=1.0)._candidates(pts, strides, gt)[0, 0].bool()
-    finest = TaskAlignedAssigner(center_radius=1.0, center_radius_stride="finest")
-    fine = finest._candidates(pts, strides, gt)[0, 0].bool()
+    own_stride = TaskAlignedAssigner(center_radius=1.0, center_radius_stride="own")
+    own = own_stride._candidates(pts, strides, gt)[0, 0].bool()
+    fine = TaskAlignedAssigner(center_radius=1.0)._candidates(pts, strides, gt)[0, 0].bool()  # default
     assert torch.equal(own, dist < strides[:, 0]) and torch.equal(fine, dist < 8)
     assert own[~on_p3].all() and not fine[~on_p3].any()  # all four stride-32 anchors, then none
     assert torch.equal(fine[on_p3], own[on_p3]) and fine.sum() == 4  # the 2x2 stride-8 anchors around it
