@@ -20,7 +20,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._common import print_table  # noqa: E402
+from benchmarks._common import format_table, print_table  # noqa: E402
+from uavloc.io_atomic import write_text_atomic  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 COLUMNS = {
@@ -91,22 +92,16 @@ def main() -> None:
         summary.append([label, len(runs), "ours (mean)", *mo])
         summary.append([label, len(runs), "Ultralytics (mean)", *mu])
         summary.append([label, len(runs), "gain, %", *(100.0 * (mo / mu - 1.0))])
+    summary_header = ["group", "runs", "model", *COLUMNS]
     print_table("Each run", header, per_run)
-    print_table("Mean over each group's runs", ["group", "runs", "model", *COLUMNS], summary)
-
-    def md(head: list[str], rows: list[list]) -> str:
-        fmt = [[f"{x:.3f}" if isinstance(x, float) else str(x) for x in row] for row in rows]
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in fmt])
-
+    print_table("Mean over each group's runs", summary_header, summary)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".tmp")
-    tmp.write_text(
-        "## Each run\n\n" + md(header, per_run) + "\n\n## Mean over each group's runs\n\n"
-        + md(["group", "runs", "model", *COLUMNS], summary) + "\n"
-    )  # fmt: skip
-    tmp.replace(out)
+    write_text_atomic(
+        out,
+        f"## Each run\n\n{format_table(header, per_run)}\n\n"
+        f"## Mean over each group's runs\n\n{format_table(summary_header, summary)}\n",
+    )
     print(f"-> {out}")
 
 
