@@ -1,4 +1,4 @@
-"""Task-aligned assignment (TOOD / YOLOv8's TaskAlignedAssigner) and the box IoU family (IoU, CIoU).
+"""Task-aligned assignment (TOOD / YOLOv8's TaskAlignedAssigner) and box similarities (IoU, CIoU, NWD).
 
 For every ground-truth box, candidate anchors are those whose centres fall inside it (or, with
 ``center_radius > 0``, within that many strides of its centre: tiny targets of 2-6 px otherwise
@@ -40,6 +40,20 @@ def bbox_iou(box1: torch.Tensor, box2: torch.Tensor, ciou: bool = False, eps: fl
     with torch.no_grad():
         alpha = v / (v - iou + (1 + eps))
     return iou - (rho2 / c2 + v * alpha)
+
+
+def normalized_wasserstein(box1: torch.Tensor, box2: torch.Tensor, constant: float) -> torch.Tensor:
+    """Normalised Gaussian Wasserstein distance (Wang et al. 2021) of xyxy pixel boxes, in (0, 1].
+
+    Each box is the 2D Gaussian N(centre, diag(w^2, h^2) / 4); ``exp(-W2 / constant)`` with W2 the
+    2-Wasserstein distance in pixels. Unlike IoU it falls smoothly with a one-pixel shift of an 8 px
+    box (IoU drops from 1 to ~0.78 there, and to 0 when the boxes no longer touch), which is why it
+    helps targets of a few pixels. ``constant`` is a length in pixels, about the targets' mean size.
+    """
+    c1, c2 = (box1[..., :2] + box1[..., 2:]) / 2, (box2[..., :2] + box2[..., 2:]) / 2
+    wh1, wh2 = box1[..., 2:] - box1[..., :2], box2[..., 2:] - box2[..., :2]
+    w2 = ((c1 - c2) ** 2).sum(-1) + (((wh1 - wh2) / 2) ** 2).sum(-1)
+    return torch.exp(-torch.sqrt(w2 + 1e-12) / constant)
 
 
 class TaskAlignedAssigner(torch.nn.Module):

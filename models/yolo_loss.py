@@ -3,7 +3,9 @@
 ``loss = (box_gain * L_ciou + cls_gain * L_bce + dfl_gain * L_dfl) * batch_size`` as in Ultralytics
 (so its published hyper-parameters carry over); every term is normalised by the sum of the soft
 class targets. Targets arrive as one [N,6] tensor of ``(image index, class, x1, y1, x2, y2)`` in
-input pixels.
+input pixels. ``nwd_ratio > 0`` blends the box term towards the normalised Wasserstein distance
+(``(1 - r) (1 - CIoU) + r (1 - NWD)``, as in the tiny-object detection literature), which does not
+saturate at zero overlap and scales with the target's size in pixels, not with its stride.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from models.yolo_assign import TaskAlignedAssigner, bbox_iou
+from models.yolo_assign import TaskAlignedAssigner, bbox_iou, normalized_wasserstein
 from models.yolo_blocks import bbox2dist, dist2bbox
 
 
@@ -47,9 +49,16 @@ class YoloLoss(nn.Module):
         beta: float = 6.0,
         center_radius: float = 0.0,
         center_radius_stride: str = "finest",
+        nwd_ratio: float = 0.0,
+        nwd_constant: float = 12.8,
     ):
         super().__init__()
+        if not 0.0 <= float(nwd_ratio) <= 1.0 or float(nwd_constant) <= 0:
+            raise ValueError(
+                f"loss.nwd_ratio must be in [0, 1] and loss.nwd_constant > 0 (pixels), got {nwd_ratio}, {nwd_constant}"
+            )
         self.box_gain, self.cls_gain, self.dfl_gain = float(box_gain), float(cls_gain), float(dfl_gain)
+        self.nwd_ratio, self.nwd_constant = float(nwd_ratio), float(nwd_constant)
         self.assigner = TaskAlignedAssigner(topk, alpha, beta, center_radius, center_radius_stride)
 
     @staticmethod
@@ -105,8 +114,11 @@ class YoloLoss(nn.Module):
         if fg.any():
             weight = target_scores.sum(-1)[fg].unsqueeze(-1)  # [P,1]
             tb = target_boxes / strides.unsqueeze(0)  # feature units
-            iou = bbox_iou(pred_boxes[fg], tb[fg], ciou=True).unsqueeze(-1)
-            loss_box = ((1.0 - iou) * weight).sum() / score_sum
+            box_error = 1.0 - bbox_iou(pred_boxes[fg], tb[fg], ciou=True)
+            if self.nwd_ratio > 0:
+                nwd = normalized_wasserstein((pred_boxes * strides)[fg], target_boxes[fg], self.nwd_constant)
+                box_error = (1.0 - self.nwd_ratio) * box_error + self.nwd_ratio * (1.0 - nwd)
+            loss_box = (box_error.unsqueeze(-1) * weight).sum() / score_sum
             target_ltrb = bbox2dist(anchors.unsqueeze(0).expand(b, -1, -1), tb, reg_max - 1)
             loss_dfl = (
                 dfl_loss(box_bins.view(b, a, 4, reg_max)[fg], target_ltrb[fg]) * weight

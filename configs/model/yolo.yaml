@@ -40,6 +40,10 @@ loss:
   beta: 6.0
   center_radius: 0.0
   center_radius_stride: finest
+  # Box term (1 - r) (1 - CIoU) + r (1 - NWD): the normalised Wasserstein distance of the boxes as
+  # Gaussians, exp(-W2 / nwd_constant px), does not vanish at zero overlap (targets of a few pixels).
+  nwd_ratio: 0.0
+  nwd_constant: 12.8
 # Applied to conv/linear weights only (not norms, not biases), scaled by batch / nominal_batch_size.
 weight_decay: 0.0005
 nominal_batch_size: 64

@@ -9,7 +9,7 @@ from torchvision.ops import box_iou, complete_box_iou
 
 from models.registry import create_model
 from models.yolo import YoloDetector
-from models.yolo_assign import TaskAlignedAssigner, bbox_iou
+from models.yolo_assign import TaskAlignedAssigner, bbox_iou, normalized_wasserstein
 from models.yolo_blocks import bbox2dist, dist2bbox, make_anchors
 from models.yolo_loss import YoloLoss, dfl_loss
 
@@ -84,6 +84,46 @@ def test_iou_and_ciou_match_torchvision():
     b = torch.cat([xy, xy + 1 + torch.rand(40, 2, generator=g) * 20], 1)
     assert torch.allclose(bbox_iou(a[:, None], b[None]), box_iou(a, b), atol=1e-5)
     assert torch.allclose(bbox_iou(a[:, None], b[None], ciou=True), complete_box_iou(a, b), atol=1e-4)
+
+
+def test_normalized_wasserstein_matches_the_gaussian_w2_of_scipy():
+    from scipy.linalg import sqrtm
+
+    g = torch.Generator().manual_seed(0)
+    xy = torch.rand(20, 2, 2, generator=g, dtype=torch.float64) * 30
+    boxes = torch.cat([xy, xy + 1 + torch.rand(20, 2, 2, generator=g, dtype=torch.float64) * 20], -1)
+    got = normalized_wasserstein(boxes[:, 0], boxes[:, 1], constant=12.8)
+    for (a, b), nwd in zip(boxes.numpy(), got.numpy()):
+        # General 2-Wasserstein distance of two Gaussians (mean, covariance), float64 + scipy.
+        m1, m2 = (a[:2] + a[2:]) / 2, (b[:2] + b[2:]) / 2
+        s1, s2 = np.diag(((a[2:] - a[:2]) / 2) ** 2), np.diag(((b[2:] - b[:2]) / 2) ** 2)
+        root = sqrtm(s2)
+        w2 = np.sum((m1 - m2) ** 2) + np.trace(s1 + s2 - 2 * np.real(sqrtm(root @ s1 @ root)))
+        assert nwd == pytest.approx(np.exp(-np.sqrt(w2) / 12.8), abs=1e-9)
+    # It stays informative where IoU is 0: two disjoint 4 px boxes, 2 px and 6 px apart.
+    near, far = torch.tensor([[6.0, 0, 10, 4]]), torch.tensor([[10.0, 0, 14, 4]])
+    origin = torch.tensor([[0.0, 0, 4, 4]])
+    assert bbox_iou(origin, near).item() == bbox_iou(origin, far).item() == 0
+    assert normalized_wasserstein(origin, near, 12.8) > normalized_wasserstein(origin, far, 12.8) > 0
+
+
+def test_nwd_ratio_blends_the_box_term_and_is_validated():
+    torch.manual_seed(0)
+    net = tiny(n_classes=2)
+    images = torch.rand(2, 3, 64, 64)
+    targets = torch.tensor([[0, 0, 30, 20, 40, 28], [1, 1, 10, 40, 14, 46]], dtype=torch.float32)
+    maps = net(images)
+    parts = {r: YoloLoss(center_radius=1.0, nwd_ratio=r)(net, maps, targets)[1] for r in (0.0, 0.5, 1.0)}
+    # Same assignment, so the class and DFL terms agree and the box term is linear in the ratio.
+    assert parts[0.0]["loss_cls"] == parts[1.0]["loss_cls"]
+    assert parts[0.0]["loss_dfl"] == parts[1.0]["loss_dfl"]
+    mid = (parts[0.0]["loss_box"] + parts[1.0]["loss_box"]) / 2
+    assert parts[0.5]["loss_box"] == pytest.approx(float(mid), rel=1e-5)
+    assert parts[1.0]["loss_box"] != pytest.approx(float(parts[0.0]["loss_box"]), rel=1e-3)
+    with pytest.raises(ValueError, match="nwd_ratio"):
+        YoloLoss(nwd_ratio=1.5)
+    with pytest.raises(ValueError, match="nwd_constant"):
+        YoloLoss(nwd_ratio=0.5, nwd_constant=0)
 
 
 def test_dfl_loss_is_the_interpolated_cross_entropy():
