@@ -62,6 +62,9 @@ ema_tau: 2000.0
 eval_conf_threshold: 0.001
 eval_iou_threshold: 0.7
 eval_max_detections: 300
+# true: every (anchor, class) pair over the threshold is a candidate, as YOLO validators score mAP
+# (Ultralytics' val does); false: each anchor's best class only, as the runtime Detector by default.
+eval_multi_label: false
 plot_conf_threshold: 0.25
 # sqrt(box area) ranges in original pixels for per-size mAP (COCO small = coco_small).
 size_buckets:

@@ -102,6 +102,7 @@ class DetectTask(BaseTask):
         eval_conf_threshold: float = 0.001,
         eval_iou_threshold: float = 0.7,
         eval_max_detections: int = 300,
+        eval_multi_label: bool = False,
         plot_conf_threshold: float = 0.25,
         size_buckets: Mapping[str, Sequence[float]] | None = None,
     ):
@@ -206,9 +207,15 @@ class DetectTask(BaseTask):
         self.log(f"{prefix}/loss", loss, sync_dist=True, batch_size=images.shape[0])
         rows = []
         for i in range(images.shape[0]):
-            s, c = scores[i].max(1)
-            keep = s >= self.hparams.eval_conf_threshold
-            b, s, c = boxes[i][keep], s[keep], c[keep]
+            if (
+                self.hparams.eval_multi_label
+            ):  # every (anchor, class) over the threshold (uavloc.detect.decode)
+                anchor, c = (scores[i] >= self.hparams.eval_conf_threshold).nonzero(as_tuple=True)
+                b, s = boxes[i][anchor], scores[i][anchor, c]
+            else:
+                s, c = scores[i].max(1)
+                keep = s >= self.hparams.eval_conf_threshold
+                b, s, c = boxes[i][keep], s[keep], c[keep]
             if len(s) > 30000:
                 top = s.topk(30000).indices
                 b, s, c = b[top], s[top], c[top]

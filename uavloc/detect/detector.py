@@ -7,6 +7,11 @@
 The ONNX graph (``models.yolo.YoloDetector.export_module``) takes ``images`` float32 [B,3,H,W] in [0,1]
 (RGB; H, W multiples of the model stride) and returns ``boxes`` [B,A,4] xyxy in input pixels and
 ``scores`` [B,A,C] class probabilities for every anchor point; NMS runs here in numpy.
+
+``multi_label=True`` keeps every (anchor, class) pair above the threshold instead of each anchor's
+best class: the protocol YOLO validators (Ultralytics' included) score mAP with, since a target whose
+right class is only the runner-up still gets a ranked box of that class. A tracker or a PTZ loop
+wants one box per target, so the default stays one class per anchor.
 """
 
 from __future__ import annotations
@@ -34,14 +39,25 @@ def decode(
     max_detections: int = 300,
     max_candidates: int = 30000,
     agnostic: bool = False,
+    multi_label: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One image's raw outputs (boxes [A,4], scores [A,C]) -> kept (boxes, scores, classes) after NMS."""
-    cls = scores.argmax(axis=1)
-    best = np.take_along_axis(scores, cls[:, None], axis=1)[:, 0]
-    keep = np.flatnonzero(best >= conf_threshold)
-    if len(keep) > max_candidates:
-        keep = keep[np.argpartition(-best[keep], max_candidates)[:max_candidates]]
-    b, s, c = boxes[keep], best[keep], cls[keep]
+    """One image's raw outputs (boxes [A,4], scores [A,C]) -> kept (boxes, scores, classes) after NMS.
+
+    One candidate per anchor (its best class), or with ``multi_label`` one per (anchor, class) above
+    ``conf_threshold``; at most ``max_candidates`` of the highest scores go into NMS.
+    """
+    if multi_label:
+        anchor, cls = np.nonzero(scores >= conf_threshold)
+        best = scores[anchor, cls]
+    else:
+        cls = scores.argmax(axis=1)
+        best = np.take_along_axis(scores, cls[:, None], axis=1)[:, 0]
+        anchor = np.flatnonzero(best >= conf_threshold)
+        cls, best = cls[anchor], best[anchor]
+    if len(best) > max_candidates:
+        top = np.argpartition(-best, max_candidates)[:max_candidates]
+        anchor, cls, best = anchor[top], cls[top], best[top]
+    b, s, c = boxes[anchor], best, cls
     kept = batched_nms(b, s, c, iou_threshold, max_detections, agnostic=agnostic)
     return b[kept], s[kept], c[kept]
 
@@ -58,6 +74,7 @@ class Detector:
         image_size: int | None = None,
         tiles: TileConfig | None = None,
         agnostic_nms: bool = False,
+        multi_label: bool = False,
         providers: Sequence[str] | None = None,
         threads: int | None = None,
     ):
@@ -83,6 +100,7 @@ class Detector:
         self.max_detections = int(max_detections)
         self.tiles = tiles
         self.agnostic_nms = bool(agnostic_nms)
+        self.multi_label = bool(multi_label)
         self.class_names = tuple(self.model.class_names)
         if not self.class_names:
             raise ModelFileError(f"{model_path}: the model carries no class names; re-export it")
@@ -113,7 +131,7 @@ class Detector:
         for i, lb in enumerate(maps):
             b, s, c = decode(
                 out["boxes"][i], out["scores"][i], self.conf_threshold, self.iou_threshold,
-                self.max_detections, agnostic=self.agnostic_nms,
+                self.max_detections, agnostic=self.agnostic_nms, multi_label=self.multi_label,
             )  # fmt: skip
             results.append(Detections(lb.boxes_to_image(b), s, c, self.class_names))
         return results

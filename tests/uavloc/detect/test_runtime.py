@@ -14,6 +14,7 @@ from uavloc.detect import (
     TileConfig,
     batched_nms,
     box_iou,
+    decode,
     nms,
     read_mot,
     tile_origins,
@@ -110,6 +111,27 @@ def test_runtime_matches_pytorch_decode_and_nms(tiny_yolo_onnx):
     assert np.allclose(got.scores, s[keep][kept].numpy(), atol=1e-4)
     batch = det.detect_batch([image, image[:, ::-1].copy()])
     assert len(batch) == 2 and np.allclose(batch[0].boxes_xyxy, got.boxes_xyxy, atol=1e-3)
+
+
+def test_multi_label_decode_keeps_every_class_above_the_threshold_like_torchvision():
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(0, 60, (200, 2)).astype(np.float32)
+    boxes = np.concatenate([xy, xy + rng.uniform(2, 12, (200, 2)).astype(np.float32)], 1)
+    scores = rng.uniform(0, 0.6, (200, 3)).astype(np.float32)
+    b, s, c = decode(boxes, scores, 0.3, 0.5, max_detections=1000, multi_label=True)
+    # Reference: every (anchor, class) pair over the threshold, torchvision's class-aware NMS.
+    anchor, cls = np.nonzero(scores >= 0.3)
+    kept = torchvision.ops.batched_nms(
+        torch.from_numpy(boxes[anchor]), torch.from_numpy(scores[anchor, cls]), torch.from_numpy(cls), 0.5
+    ).numpy()
+    assert np.allclose(s, scores[anchor, cls][kept]) and np.array_equal(c, cls[kept])
+    assert np.allclose(b, boxes[anchor][kept])
+    # More boxes than one class per anchor: an anchor over the threshold in two classes appears twice.
+    single = decode(boxes, scores, 0.3, 0.5, max_detections=1000)
+    assert len(s) > len(single[1]) and (np.sum(scores >= 0.3, 1) > 1).any()
+    # The candidate cap keeps the highest scores.
+    capped = decode(boxes, scores, 0.3, 0.5, max_detections=1000, max_candidates=10, multi_label=True)
+    assert capped[1].min() >= np.sort(scores[anchor, cls])[-10] - 1e-7
 
 
 def test_tiled_inference_finds_boxes_in_frame_coordinates(tiny_yolo_onnx):
