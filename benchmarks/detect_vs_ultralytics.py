@@ -8,7 +8,13 @@ Ultralytics runs in its own environment (``--ultralytics-python``) through ``_ul
 nothing here imports it. Ours trains with ``python -m train experiment=detect_halmstad`` (P3-P5, the
 YOLOv8n shape, so that its ONNX latency equals YOLOv8n's; ``--p2`` adds the stride-4 level), exports
 with ``python -m export`` and is run through ``uavloc.detect.Detector``. Both predict at conf 0.001,
-NMS IoU 0.7, 300 boxes (COCO protocol). Results: a table on stdout and a JSON under logs/bench/.
+NMS IoU 0.7, 300 boxes (COCO protocol). Each model is scored twice, each through its own runtime
+(ours ``Detector``, Ultralytics its ``predict``): one class per box (the JSON's ``metrics``) and
+multi-label, every class over the threshold, as YOLO validators score mAP (``metrics_multi_label``).
+``metrics_same_decode``: Ultralytics' ONNX through our square letterbox and ``uavloc.detect.decode``, one
+class per box, which shows how much its scores depend on its own (rectangular) letterbox. With
+``--skip-ours --skip-ultralytics`` an earlier run is re-scored (our ONNX, Ultralytics' weights; its
+multi-label boxes are predicted then if missing). Results: a table on stdout and a JSON under logs/bench/.
 """
 
 from __future__ import annotations
@@ -23,14 +29,58 @@ import time
 from pathlib import Path
 
 import numpy as np
+import onnxruntime as ort
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._common import machine, print_table  # noqa: E402
 from benchmarks.detect_latency import onnx_latency_ms  # noqa: E402
+from uavloc.io_atomic import write_text_atomic  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 BUCKETS = ("tiny", "small", "medium", "large", "coco_small")
+
+
+def ultralytics_onnx_detections(
+    session: ort.InferenceSession, image: np.ndarray, size: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ultralytics' exported ONNX (output [1, 4 + C, A]: xywh px, class probabilities) through our
+    square letterbox and ``uavloc.detect.decode``, one class per box."""
+    from uavloc.detect import decode
+    from uavloc.detect.preprocess import letterbox, to_nchw_float
+
+    padded, lb = letterbox(image, size, 32, auto=False, pad_value=114)
+    out = session.run(None, {session.get_inputs()[0].name: to_nchw_float([padded])})[0][0].T  # [A, 4 + C]
+    xy, wh = out[:, :2], out[:, 2:4]
+    boxes = np.concatenate([xy - wh / 2, xy + wh / 2], 1)
+    b, s, c = decode(boxes, out[:, 4:], 0.001, 0.7, 300)
+    return lb.boxes_to_image(b), s, c
+
+
+def _predict_ultralytics(args: argparse.Namespace, bench: Path, ultra_json: Path, env: dict) -> None:
+    """Re-score an earlier Ultralytics run: its weights predict the test list again, both protocols."""
+    weights = json.loads(ultra_json.read_text())["best"]
+    driver_args = {
+        "weights": weights, "test_list": str(bench / "test.txt"), "image_size": args.image_size, "out": str(ultra_json)
+    }  # fmt: skip
+    _run(
+        [
+            args.ultralytics_python,
+            str(REPO / "benchmarks" / "_ultralytics_driver.py"),
+            json.dumps(driver_args),
+        ],
+        {**env, "YOLO_OFFLINE": "1", "YOLO_CONFIG_DIR": str(_ultralytics_config(bench))},
+    )
+
+
+def _ultralytics_config(bench: Path) -> Path:
+    """Ultralytics' config folder, with a local TTF font as its ``Arial.ttf`` (it would download one)."""
+    config_dir = bench / "ultralytics_config"
+    config_dir.mkdir(exist_ok=True)
+    font = next(Path("/usr/share/fonts").rglob("*.ttf"), None)
+    if font is not None and not (config_dir / "Arial.ttf").is_file():
+        shutil.copy(font, config_dir / "Arial.ttf")
+    return config_dir
 
 
 def _run(cmd: list[str], env: dict | None = None) -> float:
@@ -87,7 +137,12 @@ def main() -> None:
         f"data.image_size={args.image_size}",
     ]  # fmt: skip
     env = {"OMP_NUM_THREADS": "1"}  # faster than 2 contended threads on the shared CPU
-    ours_train_s = None
+    # A re-scored run keeps the training time and arguments its first run recorded.
+    previous = (
+        json.loads((bench / "results.json").read_text()) if (bench / "results.json").is_file() else None
+    )
+    previous = previous if args.skip_ours else None
+    ours_train_s = previous["results"]["ours"].get("train_seconds") if previous else None
     if not args.skip_ours:
         ours_train_s = _run(
             [sys.executable, "-m", "train", *common, f"model.net.p2={str(args.p2).lower()}",
@@ -112,11 +167,7 @@ def main() -> None:
     )
     ultra_json = bench / "ultralytics.json"
     if args.ultralytics_python and not args.skip_ultralytics:
-        config_dir = bench / "ultralytics_config"
-        config_dir.mkdir(exist_ok=True)
-        font = next(Path("/usr/share/fonts").rglob("*.ttf"), None)
-        if font is not None:
-            shutil.copy(font, config_dir / "Arial.ttf")
+        config_dir = _ultralytics_config(bench)
         driver_args = {
             "data": str(bench / "data.yaml"), "epochs": args.epochs, "image_size": args.image_size, "batch": args.batch,
             "workers": args.workers, "project": str(bench / "ultralytics_runs"), "close_mosaic": args.close_mosaic,
@@ -132,8 +183,9 @@ def main() -> None:
             {**env, "YOLO_OFFLINE": "1", "YOLO_CONFIG_DIR": str(config_dir)},
         )
 
-    _run([sys.executable, "-m", "export", *common, "ckpt_path=best"], env)
     ours_onnx = REPO / "logs" / "export" / name / f"{name}.onnx"
+    if not (args.skip_ours and ours_onnx.is_file()):
+        _run([sys.executable, "-m", "export", *common, "ckpt_path=best"], env)
 
     # Ground truth and predictions on the held-out clips, scored by the same code.
     test = splits["test"]
@@ -141,54 +193,90 @@ def main() -> None:
     gt = np.array(
         [[image_ids[str(r.image)], c, *b] for r in test for b, c in zip(r.boxes, r.classes)]
     ).reshape(-1, 6)
-    detector = Detector(
-        ours_onnx, conf_threshold=0.001, iou_threshold=0.7, max_detections=300, threads=args.threads
-    )
-    ours_rows = []
-    for r in test:
-        d = detector.detect(read_image_rgb(r.image))
-        ours_rows += [
-            [image_ids[str(r.image)], c, *b, s] for b, s, c in zip(d.boxes_xyxy, d.scores, d.classes)
-        ]
+
+    def score(rows: list) -> dict:
+        metrics = coco_map(gt, np.array(rows).reshape(-1, 7), image_ids.values(), names)
+        metrics.pop("_pr_curves", None)
+        return metrics
+
+    images = {str(r.image): read_image_rgb(r.image) for r in test}
+    ours = {}
+    for multi in (False, True):
+        detector = Detector(
+            ours_onnx, conf_threshold=0.001, iou_threshold=0.7, max_detections=300, threads=args.threads,
+            multi_label=multi,
+        )  # fmt: skip
+        rows = []
+        for path, image in images.items():
+            d = detector.detect(image)
+            rows += [[image_ids[path], c, *b, s] for b, s, c in zip(d.boxes_xyxy, d.scores, d.classes)]
+        ours[multi] = score(rows)
     results = {
         "ours": {
-            "metrics": coco_map(gt, np.array(ours_rows).reshape(-1, 7), image_ids.values(), names),
+            "metrics": ours[False],
+            "metrics_multi_label": ours[True],
             "latency_ms": onnx_latency_ms(ours_onnx, args.image_size, args.threads, 50),
             "train_seconds": ours_train_s,
         }
     }
+    if ultra_json.is_file() and args.ultralytics_python:
+        if "predictions_multi_label" not in json.loads(ultra_json.read_text()):
+            _predict_ultralytics(args, bench, ultra_json, env)
     if ultra_json.is_file():
         u = json.loads(ultra_json.read_text())
-        rows = [
-            [image_ids[q["image"]], q["class"], *q["box"], q["score"]]
-            for q in u["predictions"]
-            if q["image"] in image_ids
-        ]
+
+        def ultra_rows(key: str) -> list:
+            return [
+                [image_ids[q["image"]], q["class"], *q["box"], q["score"]]
+                for q in u.get(key, [])
+                if q["image"] in image_ids
+            ]
+
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = args.threads
+        session = ort.InferenceSession(u["onnx"], options, providers=["CPUExecutionProvider"])
+        same_rows = []
+        for path, image in images.items():
+            b, s, c = ultralytics_onnx_detections(session, image, args.image_size)
+            same_rows += [[image_ids[path], ci, *bi, si] for bi, si, ci in zip(b, s, c)]
         results["ultralytics_yolov8n"] = {
-            "metrics": coco_map(gt, np.array(rows).reshape(-1, 7), image_ids.values(), names),
+            "metrics": score(ultra_rows("predictions")),
+            **(
+                {"metrics_multi_label": score(ultra_rows("predictions_multi_label"))}
+                if "predictions_multi_label" in u
+                else {}
+            ),
+            "metrics_same_decode": score(same_rows),
             "latency_ms": onnx_latency_ms(u["onnx"], args.image_size, args.threads, 50),
             "train_seconds": u["train_seconds"],
         }
     table = []
+    protocols = {
+        "metrics": "one class per box",
+        "metrics_same_decode": "one class per box, our decode",
+        "metrics_multi_label": "multi-label",
+    }
     for label, res in results.items():
-        m = res["metrics"]
-        m.pop("_pr_curves", None)
         per_epoch = res["train_seconds"] / args.epochs if res["train_seconds"] else float("nan")
-        table.append(
-            [
-                label,
-                m["mAP50"],
-                m["mAP50_95"],
-                *[m.get(f"mAP50_95/size_{b}", float("nan")) for b in BUCKETS],
-                res["latency_ms"],
-                per_epoch,
-            ]
-        )
+        for key in (k for k in protocols if k in res):
+            m = res[key]
+            table.append(
+                [
+                    label,
+                    protocols[key],
+                    m["mAP50"],
+                    m["mAP50_95"],
+                    *[m.get(f"mAP50_95/size_{b}", float("nan")) for b in BUCKETS],
+                    res["latency_ms"],
+                    per_epoch,
+                ]
+            )
     print_table(
         f"Halmstad {args.modality}, held-out clips ({len(test)} frames, {len(gt)} targets), {args.epochs} epochs on "
         f"{len(splits['train'])} frames at {args.image_size} px from scratch ({machine()})",
         [
             "model",
+            "scoring",
             "mAP50",
             "mAP50-95",
             *[f"mAP50-95 {b}" for b in BUCKETS],
@@ -197,17 +285,25 @@ def main() -> None:
         ],
         table,
     )
+
+    def no_nan(metrics: dict) -> dict:
+        return {m: (None if isinstance(x, float) and np.isnan(x) else x) for m, x in metrics.items()}
+
     clean = {
-        k: {
-            **v,
-            "metrics": {
-                m: (None if isinstance(x, float) and np.isnan(x) else x) for m, x in v["metrics"].items()
-            },
-        }
+        k: {f: (no_nan(x) if f.startswith("metrics") else x) for f, x in v.items()}
         for k, v in results.items()
     }
-    (bench / "results.json").write_text(
-        json.dumps({"args": vars(args), "machine": machine(), "results": clean}, indent=2)
+    write_text_atomic(
+        bench / "results.json",
+        json.dumps(
+            {
+                "args": vars(args),
+                **({"first_run_args": previous.get("first_run_args", previous["args"])} if previous else {}),
+                "machine": machine(),
+                "results": clean,
+            },
+            indent=2,
+        ),
     )
     print(f"-> {bench / 'results.json'}")
 

@@ -5,8 +5,9 @@
 
 A group is ``label=tag,tag,...`` where a tag names ``logs/bench/detect_vs_ultralytics_<tag>/results.json``
 (the benchmark's ``--modality`` followed by its ``--tag``). The gain is our mean over Ultralytics'
-mean, minus 1, so a seed that went badly for either side counts in full. Writes the tables to stdout
-and to ``--out`` (markdown).
+mean, minus 1, so a seed that went badly for either side counts in full. ``--scoring multi-label``
+takes both models' multi-label scores (every class over the threshold, as YOLO validators score)
+instead of one class per box. Writes the tables to stdout and to ``--out`` (markdown).
 """
 
 from __future__ import annotations
@@ -34,7 +35,10 @@ COLUMNS = {
 }
 
 
-def load_run(tag: str) -> dict:
+SCORING = {"one-class": "metrics", "multi-label": "metrics_multi_label"}
+
+
+def load_run(tag: str, scoring: str = "one-class") -> dict:
     """The two models' metrics of one benchmark run, with its seed and epochs."""
     path = REPO / "logs" / "bench" / f"detect_vs_ultralytics_{tag}" / "results.json"
     if not path.is_file():
@@ -47,13 +51,20 @@ def load_run(tag: str) -> dict:
         raise SystemExit(
             f"{path}: has no Ultralytics result; run it without --skip-ultralytics or copy one in"
         )
-    seed = data["args"].get("seed")
+    key = SCORING[scoring]
+    if any(key not in res[m] for m in ("ours", "ultralytics_yolov8n")):
+        raise SystemExit(
+            f"{path}: has no {scoring} scores; re-score it with detect_vs_ultralytics.py (its arguments) "
+            "--skip-ours --skip-ultralytics"
+        )
+    run_args = data.get("first_run_args", data["args"])
+    seed = run_args.get("seed")
     return {
         "tag": tag,
-        "epochs": data["args"]["epochs"],
+        "epochs": run_args["epochs"],
         "seed": "default" if seed is None else seed,
-        "ours": res["ours"]["metrics"],
-        "ultralytics": res["ultralytics_yolov8n"]["metrics"],
+        "ours": res["ours"][key],
+        "ultralytics": res["ultralytics_yolov8n"][key],
     }
 
 
@@ -65,7 +76,12 @@ def _value(metrics: dict, key: str) -> float:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--group", action="append", required=True, help="label=tag,tag,... (repeatable)")
-    p.add_argument("--out", default=str(REPO / "logs" / "benchmarks" / "detect_vs_ultralytics_summary.md"))
+    p.add_argument("--scoring", choices=list(SCORING), default="one-class")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="markdown file (default logs/benchmarks/detect_vs_ultralytics_summary[_multi-label].md)",
+    )
     args = p.parse_args()
 
     groups = []
@@ -73,7 +89,9 @@ def main() -> None:
         label, sep, tags = spec.partition("=")
         if not sep or not tags:
             raise SystemExit(f"--group {spec!r}: expected label=tag,tag,...")
-        groups.append((label.strip(), [load_run(t.strip()) for t in tags.split(",") if t.strip()]))
+        groups.append(
+            (label.strip(), [load_run(t.strip(), args.scoring) for t in tags.split(",") if t.strip()])
+        )
 
     header = ["group", "run", "epochs", "seed", "model", *COLUMNS]
     per_run = []
@@ -95,11 +113,12 @@ def main() -> None:
     summary_header = ["group", "runs", "model", *COLUMNS]
     print_table("Each run", header, per_run)
     print_table("Mean over each group's runs", summary_header, summary)
-    out = Path(args.out)
+    suffix = "" if args.scoring == "one-class" else f"_{args.scoring}"
+    out = Path(args.out or REPO / "logs" / "benchmarks" / f"detect_vs_ultralytics_summary{suffix}.md")
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(
         out,
-        f"## Each run\n\n{format_table(header, per_run)}\n\n"
+        f"Scoring: {args.scoring}\n\n## Each run\n\n{format_table(header, per_run)}\n\n"
         f"## Mean over each group's runs\n\n{format_table(summary_header, summary)}\n",
     )
     print(f"-> {out}")
