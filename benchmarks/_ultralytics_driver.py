@@ -21,6 +21,13 @@ from pathlib import Path
 os.environ.setdefault("YOLO_OFFLINE", "1")
 
 
+def _write_atomic(path: Path, text: str) -> None:
+    """Temp file + rename (this environment cannot import the project's ``uavloc.io_atomic``)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def predict(weights: str, test_list: str, image_size: int, multi_label: bool) -> list[dict]:
     """Every test image's boxes at conf 0.001, IoU 0.7, 300 per image."""
     from ultralytics import YOLO
@@ -59,7 +66,7 @@ def main() -> None:
         out = json.loads(Path(args["out"]).read_text())
         for key, multi in (("predictions", False), ("predictions_multi_label", True)):
             out[key] = predict(args["weights"], args["test_list"], args["image_size"], multi)
-        Path(args["out"]).write_text(json.dumps(out))
+        _write_atomic(Path(args["out"]), json.dumps(out))
         return
     model_yaml = "yolov8n.yaml"
     if args.get("width"):  # YOLOv8n depth with another width (the same shape as ours at that width)
@@ -96,7 +103,7 @@ def main() -> None:
         "predictions": preds,
         "predictions_multi_label": preds_multi,
     }
-    Path(args["out"]).write_text(json.dumps(out))
+    _write_atomic(Path(args["out"]), json.dumps(out))
 
 
 if __name__ == "__main__":
