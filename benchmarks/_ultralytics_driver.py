@@ -4,7 +4,7 @@ scratch, predict the test images at COCO settings, export ONNX. Arguments: one J
 Predictions are written twice, both through Ultralytics' own ``predict`` (its letterbox, its NMS): one
 class per box (``predictions``) and multi-label (``predictions_multi_label``: its NMS with
 ``multi_label=True``, what its own validator scores mAP with). With ``"weights"`` in the arguments it
-only predicts with those weights and updates ``out`` (re-scoring an earlier run).
+only adds the multi-label boxes of those weights to ``out`` (re-scoring an earlier run).
 
 Offline by construction: YOLO_OFFLINE=1, the model built from the packaged ``yolov8n.yaml``
 (``pretrained=False``), ``amp=False``, ``plots=False``; a TTF font copied to ``$YOLO_CONFIG_DIR/Arial.ttf``.
@@ -62,10 +62,9 @@ def main() -> None:
         setattr(np, "trapz", np.trapezoid)  # noqa: B010
     from ultralytics import YOLO
 
-    if args.get("weights"):  # re-score: predict only
+    if args.get("weights"):  # re-score: add the multi-label boxes (the one-class ones are already there)
         out = json.loads(Path(args["out"]).read_text())
-        for key, multi in (("predictions", False), ("predictions_multi_label", True)):
-            out[key] = predict(args["weights"], args["test_list"], args["image_size"], multi)
+        out["predictions_multi_label"] = predict(args["weights"], args["test_list"], args["image_size"], True)
         _write_atomic(Path(args["out"]), json.dumps(out))
         return
     model_yaml = "yolov8n.yaml"

@@ -201,11 +201,11 @@ def main() -> None:
 
     images = {str(r.image): read_image_rgb(r.image) for r in test}
     ours = {}
+    detector = Detector(
+        ours_onnx, conf_threshold=0.001, iou_threshold=0.7, max_detections=300, threads=args.threads
+    )
     for multi in (False, True):
-        detector = Detector(
-            ours_onnx, conf_threshold=0.001, iou_threshold=0.7, max_detections=300, threads=args.threads,
-            multi_label=multi,
-        )  # fmt: skip
+        detector.multi_label = multi  # one session, both decodes
         rows = []
         for path, image in images.items():
             d = detector.detect(image)

@@ -207,9 +207,8 @@ class DetectTask(BaseTask):
         self.log(f"{prefix}/loss", loss, sync_dist=True, batch_size=images.shape[0])
         rows = []
         for i in range(images.shape[0]):
-            if (
-                self.hparams.eval_multi_label
-            ):  # every (anchor, class) over the threshold (uavloc.detect.decode)
+            # Multi-label: every (anchor, class) over the threshold, as uavloc.detect.decode does.
+            if self.hparams.eval_multi_label:
                 anchor, c = (scores[i] >= self.hparams.eval_conf_threshold).nonzero(as_tuple=True)
                 b, s = boxes[i][anchor], scores[i][anchor, c]
             else:
