@@ -36,6 +36,7 @@ from benchmarks.navigation_indoor import add_room_args, room_segments  # noqa: E
 from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
 from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
 from uavloc.navigation.config import NavigationConfig  # noqa: E402
+from uavloc.navigation.descriptor_reuse import DescriptorReuseConfig, ReusingDescriber  # noqa: E402
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
 from uavloc.navigation.maps import build_global_map  # noqa: E402
@@ -60,6 +61,10 @@ def main() -> None:
     ap.add_argument(
         "--repeats", type=int, default=1, help="real-time runs (frame selection varies run to run)"
     )
+    ap.add_argument(
+        "--no-descriptor-reuse", action="store_true",
+        help="describe every segment of every frame (default: NavigationConfig.descriptor_reuse)",
+    )  # fmt: skip
     args = ap.parse_args()
     if not args.maskrcnn:
         ap.error("--maskrcnn is required (the live loop needs a segmenter)")
@@ -87,17 +92,23 @@ def main() -> None:
     graph = args.runtime_graph or args.maskrcnn
     extraction = {"pixel_stride": args.pixel_stride}
 
+    reuse = (
+        DescriptorReuseConfig(enabled=False)
+        if args.no_descriptor_reuse
+        else NavigationConfig().descriptor_reuse
+    )
+
     def navigator() -> Navigator:
-        nav = Navigator(gmap, camera, T_BC_FORWARD, NavigationConfig())
+        nav = Navigator(gmap, camera, T_BC_FORWARD, NavigationConfig(descriptor_reuse=reuse))
         nav.initialize(0.0, truth.p[0], truth.v[0], truth.q[0])
         return nav
 
     # sequential: each model with both cores, every frame
     if not args.skip_sequential:
-        seq_row = _sequential(args, graph, camera, extraction, captured, navigator, imu, t_imu, truth)
+        seq_row = _sequential(args, graph, camera, extraction, captured, navigator, imu, t_imu, truth, reuse)
     # real time: one onnxruntime thread per model, two front-end threads + the main (IMU, EKF) thread
     live = SegmentFrontEnd.from_onnx(graph, camera, extraction, intra_op_threads=1)
-    stages = live.stages(SegmentDescriber(args.model, intra_op_threads=1).describe)
+    stages = live.stages(SegmentDescriber(args.model, intra_op_threads=1).describe, reuse)
     rows = []
     for _ in range(args.repeats):
         res = run_realtime(navigator(), imu, t_imu, captured, stages, args.speed, args.worker_niceness)
@@ -110,11 +121,20 @@ def main() -> None:
                      " / ".join(f"{1000 * lag[k]:.1f}" for k in ("median", "p99", "max")), f"{rmse:.3f}"])  # fmt: skip
     span = float(t_imu[-1] - t_imu[0])
     print(f"testing flight: {span:.1f} s, {len(captured)} frames at 30 Hz, IMU {len(t_imu)} samples at 200 Hz; "
-          f"map {len(gmap)} segments; live segmenter {Path(graph).name}, pixel stride {args.pixel_stride}")  # fmt: skip
+          f"map {len(gmap)} segments; live segmenter {Path(graph).name}, pixel stride {args.pixel_stride}; "
+          f"descriptor reuse {reuse}")  # fmt: skip
     if not args.skip_sequential:
         print_table(
             "Sequential front end (every frame, 2 threads per model), ms per frame",
-            ["segmenter", "extraction", "descriptor", "matching + EKF", "frames/s", "pos RMSE m"],
+            [
+                "segmenter",
+                "extraction",
+                "descriptor",
+                "matching + EKF",
+                "frames/s",
+                "pos RMSE m",
+                "segments described / reused",
+            ],
             [seq_row],
         )
     print_table(
@@ -126,10 +146,10 @@ def main() -> None:
     )  # fmt: skip
 
 
-def _sequential(args, graph, camera, extraction, captured, navigator, imu, t_imu, truth) -> list[str]:
+def _sequential(args, graph, camera, extraction, captured, navigator, imu, t_imu, truth, reuse) -> list[str]:
     """Every frame through the front end in turn, then the EKF over them: one table row."""
     front = SegmentFrontEnd.from_onnx(graph, camera, extraction)
-    describe = SegmentDescriber(args.model).describe
+    describe = ReusingDescriber(SegmentDescriber(args.model).describe, camera.K, reuse)
     busy = {"segmenter": 0.0, "extraction": 0.0, "descriptor": 0.0}
     frames = []
     for c in captured:
@@ -138,7 +158,7 @@ def _sequential(args, graph, camera, extraction, captured, navigator, imu, t_imu
         s1 = time.perf_counter()
         segs = front.segments_from_masks(out, c.rgb, c.depth_m, c.t)
         s2 = time.perf_counter()
-        segs.descriptors = describe(segs.segments())
+        segs.descriptors = describe(segs)
         s3 = time.perf_counter()
         frames.append(segs)
         for k, d in zip(busy, (s1 - s0, s2 - s1, s3 - s2)):
@@ -149,7 +169,7 @@ def _sequential(args, graph, camera, extraction, captured, navigator, imu, t_imu
     seq_fps = 1000.0 / (sum(seq_ms.values()) + loop_ms)
     seq_rmse = trajectory_errors(t_imu, seq_res.p, seq_res.q, truth)["position_rmse_m"]
     return [f"{seq_ms['segmenter']:.1f}", f"{seq_ms['extraction']:.1f}", f"{seq_ms['descriptor']:.1f}",
-            f"{loop_ms:.1f}", f"{seq_fps:.1f}", f"{seq_rmse:.3f}"]  # fmt: skip
+            f"{loop_ms:.1f}", f"{seq_fps:.1f}", f"{seq_rmse:.3f}", f"{describe.computed} / {describe.reused}"]  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -218,7 +218,8 @@ def run_navigate(args: argparse.Namespace) -> int:
     if args.realtime:
         from .realtime import run_realtime
 
-        stages = front.stages(SegmentDescriber(args.descriptor, intra_op_threads=1).describe)
+        describer = SegmentDescriber(args.descriptor, intra_op_threads=1)
+        stages = front.stages(describer.describe, cfg.descriptor_reuse)
         res = run_realtime(nav, imu, t_imu, captured, stages, speed=args.speed)
     else:
         res = run_navigation(nav, imu, t_imu, frames)

@@ -11,6 +11,7 @@ from typing import Any
 
 from uavloc.errors import ConfigError
 
+from .descriptor_reuse import DescriptorReuseConfig
 from .eskf import EkfNoise
 from .matching import MatchConfig
 from .pnp import PnPConfig
@@ -67,6 +68,9 @@ class NavigationConfig:
     # 2D point of PnP: "projected_centroid" (the observed centroid, consistent with the refined 3D
     # point) or "mask_centre" (the thesis: mask centre against the map centroid)
     pnp_image_point: str = "projected_centroid"
+    # A segment keeps a recent frame's descriptor while its view barely changed (descriptor_reuse.py):
+    # the SegMap CNN is the front end's largest cost per frame after the segmenter.
+    descriptor_reuse: DescriptorReuseConfig = field(default_factory=DescriptorReuseConfig)
 
     def __post_init__(self) -> None:
         if self.centroid_refinement not in ("nn", "none"):
@@ -92,7 +96,8 @@ def _build(cls, data: dict[str, Any], where: str):
             raise ConfigError(
                 f"unknown navigation config key '{where}{key}'; valid: {', '.join(sorted(fields))}"
             )
-        sub = {"noise": EkfNoise, "init": InitConfig, "match": MatchConfig, "pnp": PnPConfig}.get(key)
+        sub = {"noise": EkfNoise, "init": InitConfig, "match": MatchConfig, "pnp": PnPConfig,
+               "descriptor_reuse": DescriptorReuseConfig}.get(key)  # fmt: skip
         kwargs[key] = _build(sub, value, f"{where}{key}.") if sub and cls is NavigationConfig else value
     try:
         return cls(**kwargs)

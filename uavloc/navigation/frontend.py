@@ -21,6 +21,7 @@ import numpy as np
 from uavloc.errors import DataError
 from uavloc.geometry import PinholeCamera
 
+from .descriptor_reuse import DescriptorReuseConfig, ReusingDescriber
 from .maps import FrameSegments
 
 __all__ = ["RgbdFrame", "read_rgbd_sequence", "SegmentFrontEnd", "frame_from_extracted"]
@@ -104,9 +105,16 @@ class SegmentFrontEnd:
     ) -> FrameSegments:
         return self.segments_from_masks(self.masks(rgb), rgb, depth_m, t, T_wc)
 
-    def stages(self, describe: Callable[[list[np.ndarray]], np.ndarray] | None = None) -> list[Callable]:
+    def stages(self, describe: Callable[[list[np.ndarray]], np.ndarray] | None = None,
+               reuse: DescriptorReuseConfig | None = None) -> list[Callable]:  # fmt: skip
         """The front end as two pipeline stages for ``realtime.run_realtime``: a ``CapturedFrame`` ->
-        its masks (the segmenter), then masks + depth -> ``FrameSegments`` with descriptors."""
+        its masks (the segmenter), then masks + depth -> ``FrameSegments`` with descriptors
+        (``reuse``: recent frames' descriptors kept for unchanged views, ``descriptor_reuse.py``)."""
+        describe_frame = None
+        if describe is not None:
+            describe_frame = ReusingDescriber(
+                describe, self.camera.K, reuse or DescriptorReuseConfig(enabled=False)
+            )
 
         def segment(frame):
             return frame, self.masks(frame.rgb)
@@ -114,8 +122,8 @@ class SegmentFrontEnd:
         def extract(item):
             frame, out = item
             segments = self.segments_from_masks(out, frame.rgb, frame.depth_m, frame.t)
-            if describe is not None:
-                segments.descriptors = np.asarray(describe(segments.segments()), dtype=np.float32)
+            if describe_frame is not None:
+                segments.descriptors = describe_frame(segments)
             return segments
 
         return [segment, extract]

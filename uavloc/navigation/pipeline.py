@@ -19,6 +19,7 @@ from uavloc.geometry import PinholeCamera, invert, matrix_to_quat, transform_poi
 from uavloc.imu.euroc import ImuData
 
 from .config import NavigationConfig
+from .descriptor_reuse import ReusingDescriber
 from .eskf import ErrorStateEKF
 from .fusion import DelayedFusion, LandmarkMeasurement, PoseMeasurement
 from .maps import FrameSegments, LocalMap, SegmentMap, local_map
@@ -51,6 +52,9 @@ class Navigator:
         config = NavigationConfig() if config is None else config
         self.config = config
         self.describe = describe
+        self._describe_frame = (
+            ReusingDescriber(describe, camera.K, config.descriptor_reuse) if describe is not None else None
+        )
         self.ekf = ErrorStateEKF(
             config.noise, np.array([0.0, 0.0, -config.gravity_m_s2]), config.gate_probability
         )
@@ -84,7 +88,7 @@ class Navigator:
         if frame.descriptors is None:
             if self.describe is None:
                 raise InputError("frame segments carry no descriptors and no descriptor model was given")
-            frame.descriptors = np.asarray(self.describe(frame.segments()), dtype=np.float32)
+            frame.descriptors = self._describe_frame(frame)
         local = local_map(frame, T_wc_pred)
         sigma_pos = float(np.sqrt(np.trace(pred.P[0:3, 0:3])))
         gate_m = max(cfg.match.max_centroid_m, cfg.max_centroid_sigma * sigma_pos)
