@@ -62,6 +62,10 @@ def main() -> None:
         "--repeats", type=int, default=1, help="real-time runs (frame selection varies run to run)"
     )
     ap.add_argument(
+        "--segmenter-threads", type=int, default=1,
+        help="onnxruntime threads of the live segmenter (> 1: without spinning, sharing the cores)",
+    )  # fmt: skip
+    ap.add_argument(
         "--no-descriptor-reuse", action="store_true",
         help="describe every segment of every frame (default: NavigationConfig.descriptor_reuse)",
     )  # fmt: skip
@@ -107,18 +111,29 @@ def main() -> None:
     if not args.skip_sequential:
         seq_row = _sequential(args, graph, camera, extraction, captured, navigator, imu, t_imu, truth, reuse)
     # real time: one onnxruntime thread per model, two front-end threads + the main (IMU, EKF) thread
-    live = SegmentFrontEnd.from_onnx(graph, camera, extraction, intra_op_threads=1)
-    stages = live.stages(SegmentDescriber(args.model, intra_op_threads=1).describe, reuse)
+    live = SegmentFrontEnd.from_onnx(graph, camera, extraction, intra_op_threads=args.segmenter_threads,
+                                     spin=args.segmenter_threads == 1)  # fmt: skip
+    live_describer = SegmentDescriber(args.model, intra_op_threads=1)
+    described = [0]
+
+    def describe_counted(segments):
+        described[0] += len(segments)
+        return live_describer.describe(segments)
+
+    stages = live.stages(describe_counted, reuse)
     rows = []
     for _ in range(args.repeats):
+        described[0] = 0
         res = run_realtime(navigator(), imu, t_imu, captured, stages, args.speed, args.worker_niceness)
         st = res.stats
+        n_segments = int(sum(r["n_segments"] for r in res.diagnostics))
         lat, lag = st["latency_s"], st["imu_lag_s"]
         rmse = trajectory_errors(t_imu, res.p, res.q, truth)["position_rmse_m"]
         rows.append([st["frames_offered"], st["frames_processed"], f"{st['processed_hz']:.1f}", st["frames_dropped"],
                      " | ".join(f"{v:.1f}" for v in st["stage_ms"]),
                      " / ".join(f"{1000 * lat[k]:.0f}" for k in ("median", "p95", "max")),
-                     " / ".join(f"{1000 * lag[k]:.1f}" for k in ("median", "p99", "max")), f"{rmse:.3f}"])  # fmt: skip
+                     " / ".join(f"{1000 * lag[k]:.1f}" for k in ("median", "p99", "max")), f"{rmse:.3f}",
+                     f"{described[0]} / {n_segments - described[0]}"])  # fmt: skip
     span = float(t_imu[-1] - t_imu[0])
     print(f"testing flight: {span:.1f} s, {len(captured)} frames at 30 Hz, IMU {len(t_imu)} samples at 200 Hz; "
           f"map {len(gmap)} segments; live segmenter {Path(graph).name}, pixel stride {args.pixel_stride}; "
@@ -138,10 +153,12 @@ def main() -> None:
             [seq_row],
         )
     print_table(
-        f"Real time at {args.speed:g}x (run_realtime, 1 onnxruntime thread per model, worker niceness "
+        f"Real time at {args.speed:g}x (run_realtime, {args.segmenter_threads} segmenter / 1 descriptor onnxruntime "
+        f"thread(s), worker niceness "
         f"{args.worker_niceness}); IMU only: RMSE {dr:.3f} m; latency and IMU lag in flight ms",
         ["frames offered", "processed", "processed Hz", "dropped", "stage ms (segment | extract+describe)",
-         "latency ms median / p95 / max", "IMU lag ms median / p99 / max", "pos RMSE m"],
+         "latency ms median / p95 / max", "IMU lag ms median / p99 / max", "pos RMSE m",
+         "segments described / reused"],
         rows,
     )  # fmt: skip
 

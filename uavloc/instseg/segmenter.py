@@ -51,8 +51,11 @@ class InstanceSegmenter:
         mask_threshold: float = 0.5,
         providers: Sequence[str] | None = None,
         intra_op_threads: int | None = None,
+        spin: bool = True,
     ):
-        self.model = load(model_path, family=FAMILY, providers=providers, intra_op_threads=intra_op_threads)
+        self.model = load(
+            model_path, family=FAMILY, providers=providers, intra_op_threads=intra_op_threads, spin=spin
+        )
         self.class_names = list(self.model.class_names)
         self.label_offset = int(self.model.metadata.preprocessing.get("label_offset", 1))
         # A graph exported with export.inference.score_thresh (recorded in its metadata) drops the

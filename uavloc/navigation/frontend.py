@@ -86,12 +86,14 @@ class SegmentFrontEnd:
 
     @classmethod
     def from_onnx(cls, model_path: str | os.PathLike, camera: PinholeCamera, extraction: dict | None = None,
-                  score_threshold: float = 0.5, intra_op_threads: int | None = None) -> SegmentFrontEnd:  # fmt: skip
-        """With the exported Mask R-CNN-lite (refuses another family's ONNX)."""
+                  score_threshold: float = 0.5, intra_op_threads: int | None = None,
+                  spin: bool = True) -> SegmentFrontEnd:  # fmt: skip
+        """With the exported Mask R-CNN-lite (refuses another family's ONNX). ``spin=False``: its
+        idle onnxruntime threads sleep instead of busy-waiting (threads sharing cores with it)."""
         from uavloc.instseg.segmenter import InstanceSegmenter
 
         seg = InstanceSegmenter(
-            model_path, score_threshold=score_threshold, intra_op_threads=intra_op_threads
+            model_path, score_threshold=score_threshold, intra_op_threads=intra_op_threads, spin=spin
         )
 
         def run(rgb: np.ndarray):
