@@ -22,6 +22,7 @@ lag (how late each IMU sample is processed), both in flight time, each stage's b
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -36,7 +37,7 @@ from benchmarks.navigation_indoor import add_room_args, room_segments  # noqa: E
 from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
 from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
 from uavloc.navigation.config import NavigationConfig  # noqa: E402
-from uavloc.navigation.descriptor_reuse import DescriptorReuseConfig, ReusingDescriber  # noqa: E402
+from uavloc.navigation.descriptor_reuse import ReusingDescriber  # noqa: E402
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
 from uavloc.navigation.maps import build_global_map  # noqa: E402
@@ -66,8 +67,20 @@ def main() -> None:
         help="onnxruntime threads of the live segmenter (> 1: without spinning, sharing the cores)",
     )  # fmt: skip
     ap.add_argument(
-        "--no-descriptor-reuse", action="store_true",
-        help="describe every segment of every frame (default: NavigationConfig.descriptor_reuse)",
+        "--segmenter-workers", type=int, default=1, help="segmenter threads taking alternate frames"
+    )
+    ap.add_argument(
+        "--reuse-max-age", type=float, default=None, help="descriptor_reuse.max_age_s (default: the config's)"
+    )
+    ap.add_argument(
+        "--reuse-min-iou",
+        type=float,
+        default=None,
+        help="descriptor_reuse.min_box_iou (default: the config's)",
+    )
+    ap.add_argument(
+        "--descriptor-reuse", action="store_true",
+        help="reuse recent descriptors of unchanged views (NavigationConfig.descriptor_reuse, off by default)",
     )  # fmt: skip
     args = ap.parse_args()
     if not args.maskrcnn:
@@ -96,11 +109,11 @@ def main() -> None:
     graph = args.runtime_graph or args.maskrcnn
     extraction = {"pixel_stride": args.pixel_stride}
 
-    reuse = (
-        DescriptorReuseConfig(enabled=False)
-        if args.no_descriptor_reuse
-        else NavigationConfig().descriptor_reuse
-    )
+    reuse = dataclasses.replace(NavigationConfig().descriptor_reuse, enabled=args.descriptor_reuse)
+    if args.reuse_max_age is not None:
+        reuse = dataclasses.replace(reuse, max_age_s=args.reuse_max_age)
+    if args.reuse_min_iou is not None:
+        reuse = dataclasses.replace(reuse, min_box_iou=args.reuse_min_iou)
 
     def navigator() -> Navigator:
         nav = Navigator(gmap, camera, T_BC_FORWARD, NavigationConfig(descriptor_reuse=reuse))
@@ -124,16 +137,18 @@ def main() -> None:
     rows = []
     for _ in range(args.repeats):
         described[0] = 0
-        res = run_realtime(navigator(), imu, t_imu, captured, stages, args.speed, args.worker_niceness)
+        res = run_realtime(navigator(), imu, t_imu, captured, stages, args.speed, args.worker_niceness,
+                           stage_workers=[args.segmenter_workers, 1])  # fmt: skip
         st = res.stats
         n_segments = int(sum(r["n_segments"] for r in res.diagnostics))
         lat, lag = st["latency_s"], st["imu_lag_s"]
         rmse = trajectory_errors(t_imu, res.p, res.q, truth)["position_rmse_m"]
         rows.append([st["frames_offered"], st["frames_processed"], f"{st['processed_hz']:.1f}", st["frames_dropped"],
+                     st["frames_stale"], int(sum(bool(r["accepted"]) for r in res.diagnostics)),
                      " | ".join(f"{v:.1f}" for v in st["stage_ms"]),
                      " / ".join(f"{1000 * lat[k]:.0f}" for k in ("median", "p95", "max")),
                      " / ".join(f"{1000 * lag[k]:.1f}" for k in ("median", "p99", "max")), f"{rmse:.3f}",
-                     f"{described[0]} / {n_segments - described[0]}"])  # fmt: skip
+                     f"{n_segments / max(len(res.diagnostics), 1):.1f} / {described[0] / max(st['frames_processed'], 1):.1f}"])  # fmt: skip
     span = float(t_imu[-1] - t_imu[0])
     print(f"testing flight: {span:.1f} s, {len(captured)} frames at 30 Hz, IMU {len(t_imu)} samples at 200 Hz; "
           f"map {len(gmap)} segments; live segmenter {Path(graph).name}, pixel stride {args.pixel_stride}; "
@@ -153,12 +168,13 @@ def main() -> None:
             [seq_row],
         )
     print_table(
-        f"Real time at {args.speed:g}x (run_realtime, {args.segmenter_threads} segmenter / 1 descriptor onnxruntime "
-        f"thread(s), worker niceness "
+        f"Real time at {args.speed:g}x (run_realtime, {args.segmenter_workers} segmenter worker(s) of "
+        f"{args.segmenter_threads} onnxruntime thread(s), 1 descriptor thread, worker niceness "
         f"{args.worker_niceness}); IMU only: RMSE {dr:.3f} m; latency and IMU lag in flight ms",
-        ["frames offered", "processed", "processed Hz", "dropped", "stage ms (segment | extract+describe)",
+        ["frames offered", "processed", "processed Hz", "dropped", "stale", "updates accepted",
+         "stage ms (segment | extract+describe)",
          "latency ms median / p95 / max", "IMU lag ms median / p99 / max", "pos RMSE m",
-         "segments described / reused"],
+         "segments / described per frame"],
         rows,
     )  # fmt: skip
 

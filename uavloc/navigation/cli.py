@@ -63,6 +63,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "frame and drops stale ones (with --frames; see docs/navigation.md)",
     )
     n.add_argument("--speed", type=float, default=1.0, help="--realtime replay rate (1 = as recorded)")
+    n.add_argument(
+        "--segmenter-workers", type=int, default=1,
+        help="--realtime segmenter threads taking alternate frames (2 on a 2-core CPU: see docs/navigation.md)",
+    )  # fmt: skip
     n.add_argument("--out", required=True, help="output folder")
     n.add_argument("--no-plots", action="store_true")
     n.set_defaults(func=run_navigate)
@@ -179,6 +183,8 @@ def run_navigate(args: argparse.Namespace) -> int:
     gmap = SegmentMap.load(args.map)
     if args.realtime and not (args.frames and args.segmenter and args.descriptor):
         raise InputError("--realtime runs the front end live: pass --frames, --segmenter and --descriptor")
+    if args.segmenter_workers < 1:
+        raise InputError(f"--segmenter-workers {args.segmenter_workers}: give 1 or more threads")
     describe = None if args.realtime else _describer(args.descriptor)
     if args.realtime:  # decoded into memory first, as a camera driver delivers them
         captured, camera, front = _captured_rgbd(args.frames, args.segmenter, args.pixel_stride)
@@ -220,7 +226,8 @@ def run_navigate(args: argparse.Namespace) -> int:
 
         describer = SegmentDescriber(args.descriptor, intra_op_threads=1)
         stages = front.stages(describer.describe, cfg.descriptor_reuse)
-        res = run_realtime(nav, imu, t_imu, captured, stages, speed=args.speed)
+        res = run_realtime(nav, imu, t_imu, captured, stages, speed=args.speed,
+                           stage_workers=[args.segmenter_workers, 1])  # fmt: skip
     else:
         res = run_navigation(nav, imu, t_imu, frames)
     summary = {"config": cfg.to_dict(), "stats": res.stats, "map_segments": len(gmap)}

@@ -69,7 +69,7 @@ class NavigationConfig:
     # point) or "mask_centre" (the thesis: mask centre against the map centroid)
     pnp_image_point: str = "projected_centroid"
     # A segment keeps a recent frame's descriptor while its view barely changed (descriptor_reuse.py):
-    # the SegMap CNN is the front end's largest cost per frame after the segmenter.
+    # the SegMap CNN is the front end's largest cost per frame after the segmenter. Off by default.
     descriptor_reuse: DescriptorReuseConfig = field(default_factory=DescriptorReuseConfig)
 
     def __post_init__(self) -> None:

@@ -9,6 +9,10 @@ every other segment is described afresh. The age bound refreshes a growing or tu
 the assignment is one-to-one, so two segments never share one descriptor.
 
 Frames must come in time order (one front-end thread); an earlier time starts over.
+
+Off by default: it halves the CNN calls on the rendered room and leaves descriptor retrieval
+unchanged (``benchmarks/descriptor_reuse_retrieval.py``), but in real-time runs there the filter
+accepted fewer updates with it, for a reason not yet found (docs/navigation.md, "Descriptor reuse").
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ __all__ = ["DescriptorReuseConfig", "ReusingDescriber", "segment_boxes", "box_io
 class DescriptorReuseConfig:
     """When a segment may take a recent segment's descriptor (``enabled`` False: never)."""
 
-    enabled: bool = True
+    enabled: bool = False
     min_box_iou: float = 0.7
     max_count_ratio: float = 1.25
     max_age_s: float = 0.2

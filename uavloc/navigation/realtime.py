@@ -8,6 +8,10 @@ each frame is offered to the first front-end stage when its time comes, and a fr
 when a newer one arrives is dropped (the ROS ``queue_size=1`` policy: the newest view is the most
 useful one). Stages run in their own threads (onnxruntime and numpy release the GIL), joined by
 one-slot queues, so a two-stage front end (segmenter | extraction + descriptor) uses two cores.
+A stage may run in several threads at once (``stage_workers``): two segmenter threads take
+alternate frames, so a segmenter slower than the frame interval still sees every frame when the
+cores allow. Frames then stay in order: a later stage drops an item older than one it has already
+taken (``frames_stale``), as a camera driver would drop a late frame.
 A processed frame enters the filter at its capture time through ``DelayedFusion``'s replay.
 
 What counts as keeping up: every IMU sample processed within a few ms of its time (``imu_lag_s``),
@@ -87,14 +91,40 @@ class _Failure:
     error: Exception
 
 
+@dataclass
+class _Item:
+    """A frame's payload between stages, with the frame's offer order (frames must stay in order)."""
+
+    index: int
+    payload: object
+
+
+class _Order:
+    """Shared by a stage's workers: the newest frame index taken; an older item is stale."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._newest = -1
+        self.stale = 0
+
+    def admit(self, index: int) -> bool:
+        with self._lock:
+            if index < self._newest:
+                self.stale += 1
+                return False
+            self._newest = index
+            return True
+
+
 class _Worker(threading.Thread):
     """Runs one stage on every item it takes until ``stop``; records its busy seconds; forwards errors."""
 
     def __init__(self, fn: Stage, take: Callable[[float], object], out: queue.Queue, stop: threading.Event,
-                 name: str, niceness: int = 0):  # fmt: skip
+                 name: str, niceness: int = 0, order: _Order | None = None):  # fmt: skip
         super().__init__(name=name, daemon=True)
         self.fn, self._take, self._out, self._halt = fn, take, out, stop
         self.niceness = int(niceness)
+        self._order = order  # None: the first stage (its slot already hands out the newest frame)
         self.busy_s = 0.0
         self.items = 0
 
@@ -112,9 +142,11 @@ class _Worker(threading.Thread):
             item = self._take(0.05)
             if item is _EMPTY:
                 continue
+            if isinstance(item, _Item) and self._order is not None and not self._order.admit(item.index):
+                continue  # a sibling worker of the previous stage finished a newer frame first
             start = time.perf_counter()
             try:
-                out = item if isinstance(item, _Failure) else self.fn(item)
+                out = item if isinstance(item, _Failure) else _Item(item.index, self.fn(item.payload))
             except Exception as exc:  # handed down to the main thread, which re-raises it
                 out = _Failure(exc)
             self.busy_s += time.perf_counter() - start
@@ -137,6 +169,7 @@ def run_realtime(
     stages: Sequence[Stage],
     speed: float = 1.0,
     worker_niceness: int = 0,
+    stage_workers: Sequence[int] | None = None,
 ) -> NavigationResult:
     """Replay ``imu`` (body frame, times ``t_imu`` s) and ``frames`` against the wall clock through
     the front-end ``stages`` (the first takes a :class:`CapturedFrame`, the last returns
@@ -146,8 +179,11 @@ def run_realtime(
     lowers the front-end threads' priority (Linux) so that the IMU and filter thread runs first
     when three threads share two cores; on the 2-core box 5 trimmed the IMU lag's p99 from 15-18 to
     13-16 ms and cost 1-2 processed frames/s (``benchmarks/navigation_realtime.py --worker-niceness``),
-    so it is off by default. ``stats`` adds
-    ``frames_offered``, ``frames_processed``, ``frames_dropped``, ``latency_s`` (capture -> update
+    so it is off by default. ``stage_workers`` gives the threads of each stage (default one each; the
+    stage's callable must then be safe to call from several threads, as an onnxruntime session is).
+    ``stats`` adds
+    ``frames_offered``, ``frames_processed``, ``frames_dropped``, ``frames_stale`` (overtaken between
+    stages), ``latency_s`` (capture -> update
     applied: median, p95, max), ``imu_lag_s`` (sample time -> processed, in sensor seconds:
     median, p99, max), ``stage_ms`` (mean busy ms per frame of each stage) and ``processed_hz``.
     """
@@ -157,21 +193,28 @@ def run_realtime(
         raise InputError("run_realtime needs at least one front-end stage")
     if not speed > 0:
         raise InputError(f"speed={speed}: must be > 0")
+    counts = [1] * len(stages) if stage_workers is None else [int(k) for k in stage_workers]
+    if len(counts) != len(stages) or min(counts) < 1:
+        raise InputError(f"stage_workers={stage_workers}: one count >= 1 per stage ({len(stages)} stages)")
     t_imu = np.asarray(t_imu, dtype=np.float64)
     frames = sorted(frames, key=lambda f: f.t)
     first = _NewestSlot()
     links = [queue.Queue(maxsize=1) for _ in stages]  # stage k -> stage k+1; the last -> main thread
     stop = threading.Event()
+    orders = [None] + [_Order() for _ in stages[1:]]
+    last_order = _Order()  # the main thread applies frames in order too
     workers = [
         _Worker(
             fn,
             first.take if k == 0 else _queue_take(links[k - 1]),
             links[k],
             stop,
-            f"frontend-{k}",
+            f"frontend-{k}.{w}",
             worker_niceness,
+            orders[k],
         )  # fmt: skip
         for k, fn in enumerate(stages)
+        for w in range(counts[k])
     ]
     for w in workers:
         w.start()
@@ -208,6 +251,9 @@ def run_realtime(
         feed_imu()
         if isinstance(item, _Failure):
             raise item.error
+        if not last_order.admit(item.index):
+            return
+        item = item.payload
         if not isinstance(item, FrameSegments):
             raise InputError(f"the last front-end stage returned {type(item).__name__}, not FrameSegments")
         if item.t < navigator.fusion.oldest_time:
@@ -223,7 +269,7 @@ def run_realtime(
         while state["i"] < n:
             clock = now()
             while j < len(frames) and frames[j].t <= clock:
-                first.put(frames[j])
+                first.put(_Item(j, frames[j]))
                 j += 1
             while True:  # every processed frame waiting
                 try:
@@ -252,14 +298,25 @@ def run_realtime(
     res.stats = {
         "wall_s": wall, "speed": float(speed), "imu_samples": n, "frames_offered": offered,
         "frames_processed": len(rows), "frames_dropped": first.dropped,
+        "frames_stale": sum(o.stale for o in orders[1:]) + last_order.stale,
         "processed_hz": len(rows) / span if span > 0 else float("nan"),
         "latency_s": _quantiles(np.asarray(latencies), (50, 95, 100)),
         "imu_lag_s": _quantiles(lag, (50, 99, 100)),
-        "stage_ms": [1000.0 * w.busy_s / max(w.items, 1) for w in workers],
+        "stage_ms": _stage_ms(workers, counts),
         "spd_repairs": navigator.ekf.spd_repairs, "replays": navigator.fusion.replays,
         "dropped_late": navigator.fusion.dropped_late,
     }  # fmt: skip
     return res
+
+
+def _stage_ms(workers: list[_Worker], counts: list[int]) -> list[float]:
+    """Mean busy ms per item of each stage, over its workers."""
+    out, k = [], 0
+    for n in counts:
+        group = workers[k : k + n]
+        out.append(1000.0 * sum(w.busy_s for w in group) / max(sum(w.items for w in group), 1))
+        k += n
+    return out
 
 
 def _quantiles(values: np.ndarray, qs: tuple[int, ...]) -> dict[str, float]:

@@ -17,6 +17,7 @@ from uavloc.navigation.descriptor_reuse import (
 from uavloc.navigation.maps import FrameSegments
 
 K = np.array([[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]])
+ON = DescriptorReuseConfig(enabled=True)
 
 
 class CountingDescriber:
@@ -61,7 +62,7 @@ def test_box_iou_against_hand_values():
 
 def test_an_unchanged_view_reuses_and_a_moved_one_is_described_again():
     counter = CountingDescriber()
-    reuse = ReusingDescriber(counter, K)
+    reuse = ReusingDescriber(counter, K, ON)
     first = reuse(_frame(0.0))
     assert counter.described == 2
     again = reuse(_frame(1 / 30, shift_m=0.01, rng_seed=1))  # 1 cm: boxes overlap > 0.9
@@ -74,7 +75,9 @@ def test_an_unchanged_view_reuses_and_a_moved_one_is_described_again():
 
 def test_label_count_and_age_each_force_a_fresh_descriptor():
     counter = CountingDescriber()
-    reuse = ReusingDescriber(counter, K, DescriptorReuseConfig(max_age_s=0.1, max_count_ratio=1.25))
+    reuse = ReusingDescriber(
+        counter, K, DescriptorReuseConfig(enabled=True, max_age_s=0.1, max_count_ratio=1.25)
+    )
     reuse(_frame(0.0))
     reuse(_frame(0.03, labels=(0, 2), rng_seed=1))  # the second segment's label changed
     assert counter.described == 3
@@ -87,7 +90,7 @@ def test_label_count_and_age_each_force_a_fresh_descriptor():
 
 def test_reuse_is_one_to_one():
     counter = CountingDescriber()
-    reuse = ReusingDescriber(counter, K)
+    reuse = ReusingDescriber(counter, K, ON)
     rng = np.random.default_rng(0)
     patch = _box_segment(-0.5, -0.5, 3.0, 1.0, 400, rng)
     reuse(FrameSegments.from_list(0.0, [patch], [0], np.zeros((1, 2))))
@@ -104,14 +107,14 @@ def test_disabled_or_time_going_back_describes_everything():
     off(_frame(0.03, rng_seed=1))
     assert counter.described == 4 and off.reused == 0
     counter = CountingDescriber()
-    on = ReusingDescriber(counter, K)
+    on = ReusingDescriber(counter, K, ON)
     on(_frame(1.0))
     on(_frame(0.5, rng_seed=1))  # a new replay
     assert counter.described == 4
 
 
 def test_empty_frames_keep_the_descriptor_size():
-    reuse = ReusingDescriber(CountingDescriber(), K)
+    reuse = ReusingDescriber(CountingDescriber(), K, ON)
     empty = FrameSegments.from_list(0.0, [], [], np.zeros((0, 2)))
     assert reuse(empty).shape == (0, 4)
     reuse(_frame(0.03))
@@ -119,7 +122,10 @@ def test_empty_frames_keep_the_descriptor_size():
 
 
 def test_config_keys_and_bad_values():
-    cfg = load_navigation_config(overrides={"descriptor_reuse.max_age_s": 0.5})
+    assert not load_navigation_config().descriptor_reuse.enabled  # opt-in
+    cfg = load_navigation_config(
+        overrides={"descriptor_reuse.max_age_s": 0.5, "descriptor_reuse.enabled": True}
+    )
     assert cfg.descriptor_reuse.max_age_s == 0.5 and cfg.descriptor_reuse.enabled
     with pytest.raises(ConfigError, match="min_box_iou"):
         load_navigation_config(overrides={"descriptor_reuse.min_box_iou": 0.0})

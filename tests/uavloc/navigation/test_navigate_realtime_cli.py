@@ -55,5 +55,22 @@ def test_navigate_realtime_from_rgbd_frames(models, tiny_indoor_root, tmp_path):
     assert len(rows) == st["frames_processed"] and all(float(r["latency_s"]) > 0 for r in rows)
     traj = np.loadtxt(tmp_path / "rt" / "trajectory.csv", delimiter=",", comments="#")
     assert len(traj) == len(imu) and np.all(np.isfinite(traj))
-    # --realtime needs the live front end's models
+    # two segmenter workers taking alternate frames, with descriptor reuse on
+    rc = main([*common, "--descriptor", str(desc), "--realtime", "--segmenter-workers", "2", "--set",
+               "descriptor_reuse.enabled=true", "--out", str(tmp_path / "rt2")])  # fmt: skip
+    assert rc == 0
+    st2 = json.loads((tmp_path / "rt2" / "summary.json").read_text())["stats"]
+    assert st2["frames_processed"] >= 1 and "frames_stale" in st2
+    # --realtime needs the live front end's models; a worker count below 1 is refused
     assert main([*common, "--realtime", "--out", str(tmp_path / "x")]) == 2
+    bad = [
+        *common,
+        "--descriptor",
+        str(desc),
+        "--realtime",
+        "--segmenter-workers",
+        "0",
+        "--out",
+        str(tmp_path / "y"),
+    ]
+    assert main(bad) == 2

@@ -74,6 +74,43 @@ def test_a_fast_front_end_sees_nearly_every_frame_like_the_offline_loop(flight):
     assert rt < 1.5 * off + 0.01, (rt, off)
 
 
+def test_two_workers_on_the_slow_stage_double_the_rate_and_keep_the_order(flight):
+    """An 80 ms first stage against a frame every 17 ms (2x replay): one thread gets 12.5 frames per
+    wall second through, two take alternate frames and get twice as many, still in time order."""
+    stages = [_sleeping(0.08), _sleeping(0.005)]
+    one = run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames, stages, speed=2.0)
+    two = run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames, stages, speed=2.0,
+                       stage_workers=[2, 1])  # fmt: skip
+    n1, n2 = one.stats["frames_processed"], two.stats["frames_processed"]
+    assert n2 >= 1.6 * n1 and n2 <= 25 * two.stats["wall_s"] + 2, (n1, n2)
+    times = [r["t"] for r in two.diagnostics]
+    assert times == sorted(times) and len(set(times)) == len(times)
+    assert two.stats["stage_ms"][0] >= 80 and one.stats["frames_stale"] == 0
+    err = trajectory_errors(flight.t_imu, two.p, two.q, flight.truth)["position_rmse_m"]
+    assert err < 0.3
+
+
+def test_a_later_stage_drops_a_frame_overtaken_by_a_newer_one(flight):
+    """Two first-stage workers where every other frame takes far longer: the slow ones finish after
+    a newer frame went through, and the next stage drops them instead of going back in time."""
+    import threading
+
+    lock, calls = threading.Lock(), [0]
+
+    def uneven(frame):
+        with lock:
+            calls[0] += 1
+            slow = calls[0] % 2 == 0
+        time.sleep(0.12 if slow else 0.01)
+        return frame
+
+    res = run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames, [uneven, _sleeping(0.0)],
+                       speed=2.0, stage_workers=[2, 1])  # fmt: skip
+    assert res.stats["frames_stale"] > 0
+    times = [r["t"] for r in res.diagnostics]
+    assert times == sorted(times) and len(set(times)) == len(times)
+
+
 def test_a_failing_stage_raises_in_the_caller(flight):
     def broken(frame):
         raise ValueError("segmenter exploded")
@@ -92,3 +129,9 @@ def test_bad_arguments(flight):
         run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames, [_sleeping(0.0)], speed=0)
     with pytest.raises(Exception, match="stage"):
         run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames, [])
+    with pytest.raises(Exception, match="stage_workers"):
+        run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames, [_sleeping(0.0)],
+                     stage_workers=[0])  # fmt: skip
+    with pytest.raises(Exception, match="stage_workers"):
+        run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames, [_sleeping(0.0)],
+                     stage_workers=[1, 1])  # fmt: skip
