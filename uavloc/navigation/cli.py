@@ -65,7 +65,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     n.add_argument("--speed", type=float, default=1.0, help="--realtime replay rate (1 = as recorded)")
     n.add_argument(
         "--segmenter-workers", type=int, default=1,
-        help="--realtime segmenter threads taking alternate frames (2 on a 2-core CPU: see docs/navigation.md)",
+        help="--realtime segmenter threads taking alternate frames (helps only with spare cores: docs/navigation.md)",
     )  # fmt: skip
     n.add_argument("--out", required=True, help="output folder")
     n.add_argument("--no-plots", action="store_true")

@@ -104,7 +104,7 @@ class ReusingDescriber:
         """Row of the last frame whose descriptor each segment takes (-1: describe afresh)."""
         src = np.full(len(frame), -1, dtype=np.int64)
         last, cfg = self._last, self.config
-        if not cfg.enabled or last is None or len(last.labels) == 0 or len(frame) == 0:
+        if last is None or len(last.labels) == 0 or len(frame) == 0:
             return src
         ratio = counts[:, None] / last.counts[None, :].astype(np.float64)
         ok = (
@@ -120,6 +120,9 @@ class ReusingDescriber:
         return src
 
     def __call__(self, frame: FrameSegments) -> np.ndarray:
+        if not self.config.enabled:  # the default: no boxes, no state, every segment described
+            self.computed += len(frame)
+            return np.asarray(self.describe(frame.segments()), dtype=np.float32)
         if self._last is not None and frame.t < self._last.t:
             self.reset()  # a new replay or sequence
         boxes = segment_boxes(frame, self.K)
