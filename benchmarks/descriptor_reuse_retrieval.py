@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._common import machine, print_table  # noqa: E402
 from benchmarks.navigation_indoor import add_room_args, room_segments  # noqa: E402
 from uavloc.navigation.descriptor_reuse import DescriptorReuseConfig, ReusingDescriber  # noqa: E402
-from uavloc.navigation.maps import build_global_map  # noqa: E402
+from uavloc.navigation.maps import build_global_map, descriptor_rotation  # noqa: E402
 from uavloc.segments.descriptor import DescriptorIndex, SegmentDescriber  # noqa: E402
 
 
@@ -57,11 +57,12 @@ def main() -> None:
     print(f"machine: {machine()}")
     mapping, testing, camera, _ = room_segments(args)
     describer = SegmentDescriber(args.model)
+    # world-oriented points (descriptor_frame "world"); the testing flight with its reference attitude
     for f in mapping:
-        f.descriptors = describer.describe(f.segments())
+        f.descriptors = describer.describe(f.segments(descriptor_rotation("world", f.T_wc)))
     gmap = build_global_map(mapping)
     index = DescriptorIndex(gmap.descriptors, gmap.ids)
-    fresh = [describer.describe(f.segments()) for f in testing]
+    fresh = [describer.describe(f.segments(descriptor_rotation("world", f.T_wc))) for f in testing]
     rows = []
     for step in args.steps:
         frames = testing[::step]
@@ -72,7 +73,7 @@ def main() -> None:
             reuse = ReusingDescriber(
                 describer.describe, camera.K, DescriptorReuseConfig(enabled=True, max_age_s=age)
             )
-            descs = [reuse(f) for f in frames]
+            descs = [reuse(f, descriptor_rotation("world", f.T_wc)) for f in frames]
             r, n = recall_at_k(index, gmap.ids, frames, descs, args.k)
             rows.append([step, f"{age:g} s", f"{r:.3f}", n, f"{reuse.computed} / {total}"])
     print_table(

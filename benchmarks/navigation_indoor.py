@@ -38,7 +38,7 @@ from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
 from uavloc.navigation.config import InitConfig, NavigationConfig  # noqa: E402
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
-from uavloc.navigation.maps import build_global_map  # noqa: E402
+from uavloc.navigation.maps import build_global_map, descriptor_rotation  # noqa: E402
 from uavloc.navigation.pipeline import Navigator, run_navigation  # noqa: E402
 from uavloc.navigation.synthetic_scene import T_BC_FORWARD  # noqa: E402
 from uavloc.segments.eigen_features import eigen_features  # noqa: E402
@@ -166,7 +166,7 @@ def room_segments(args: argparse.Namespace):
     return mapping, testing, camera, front_s
 
 
-def describe(frames, kind):
+def describe(frames, kind, frame_kind: str = "world"):
     codes = np.random.default_rng(0).standard_normal((4096, 16))
     for f in frames:
         if kind == "oracle":  # per-instance code + noise: isolates geometry from descriptor quality
@@ -180,8 +180,8 @@ def describe(frames, kind):
             continue
         elif kind == "eigen":
             f.descriptors = np.nan_to_num(eigen_features(f.points, f.seg_index, len(f))).astype(np.float32)
-        else:
-            f.descriptors = kind.describe(f.segments())
+        else:  # SegMap sees world-oriented points (descriptor_frame "world"): the mapping pose here
+            f.descriptors = kind.describe(f.segments(descriptor_rotation(frame_kind, f.T_wc)))
 
 
 def main() -> None:
@@ -199,6 +199,10 @@ def main() -> None:
         action="store_true",
         help="min_overlap 0 and lone_match_max_sigma_m inf (both checks off)",
     )
+    ap.add_argument(
+        "--descriptor-frame", choices=("world", "camera"), default="world",
+        help="orientation of the points SegMap sees (NavigationConfig.descriptor_frame)",
+    )  # fmt: skip
     ap.add_argument("--refine-iterations", type=int, help="centroid fit iterations (default: the config's)")
     args = ap.parse_args()
     print(f"machine: {machine()}")
@@ -231,10 +235,13 @@ def main() -> None:
         kinds["segmap"] = SegmentDescriber(args.model)
     rows, first = [], True
     for name, kind in kinds.items():
+        # SegMap describes the testing flight in flight (Navigator), with the predicted attitude
+        online = name == "segmap"
         d0 = time.perf_counter()
-        describe(mapping, kind)
-        describe(testing, kind)
-        desc_s = (time.perf_counter() - d0) / (len(mapping) + len(testing))
+        describe(mapping, kind, args.descriptor_frame)
+        desc_s = (time.perf_counter() - d0) / len(mapping)  # timed on the mapping frames
+        if not online:
+            describe(testing, kind)
         gmap = build_global_map(mapping)
         n_obs = sum(len(f) for f in testing)
         init = InitConfig(sigma_bg_deg_s=0.05, sigma_ba_m_s2=0.02) if args.calibrated_imu else InitConfig()
@@ -250,7 +257,11 @@ def main() -> None:
                 cfg_nav = dataclasses.replace(cfg_nav, min_overlap=0.0, lone_match_max_sigma_m=float("inf"))
             if args.refine_iterations:
                 cfg_nav = dataclasses.replace(cfg_nav, refine_iterations=args.refine_iterations)
-            nav = Navigator(gmap, camera, T_BC_FORWARD, cfg_nav)
+            cfg_nav = dataclasses.replace(cfg_nav, descriptor_frame=args.descriptor_frame)
+            if online:
+                for f in testing:
+                    f.descriptors = None
+            nav = Navigator(gmap, camera, T_BC_FORWARD, cfg_nav, kind.describe if online else None)
             nav.initialize(0.0, truth.p[0], truth.v[0], truth.q[0])
             res = run_navigation(nav, imu, t_imu, testing)
             e = trajectory_errors(t_imu, res.p, res.q, truth)
@@ -262,7 +273,7 @@ def main() -> None:
                          f"{np.mean([r['accepted'] for r in dg]):.3f}", e["position_rmse_m"],
                          *[f"{v:.3f}" for v in e["position_rmse_axis_m"]], e["attitude_rmse_deg"], e["max_position_error_m"],
                          f"{len(dg) / res.stats['wall_s']:.0f}", f"{1.0 / desc_s:.0f}",
-                         f"{1.0 / (front_s + desc_s + res.stats['wall_s'] / len(dg)):.1f}"])  # fmt: skip
+                         f"{1.0 / (front_s + (0.0 if online else desc_s) + res.stats['wall_s'] / len(dg)):.1f}"])  # fmt: skip
             if first and args.plots:
                 from uavloc.navigation.outputs import plot_run
 
@@ -274,7 +285,8 @@ def main() -> None:
     print_table(
         f"Rendered indoor room, {args.seconds:.0f} s testing flight at 30 Hz, {'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks, "
         f"{'calibrated' if args.calibrated_imu else 'uncalibrated'} IMU bias prior{', guards off' if args.no_guards else ''}"
-        f"{f', {args.refine_iterations} fit iterations' if args.refine_iterations else ''} "
+        f"{f', {args.refine_iterations} fit iterations' if args.refine_iterations else ''}"
+        f"{', SegMap on camera-frame points' if args.descriptor_frame == 'camera' else ''} "
         f"(IMU only: RMSE {dr['position_rmse_m']:.2f} m, final {dr['final_position_error_m']:.2f} m)",
         ["descriptor", "centroids", "map segs", "match prec", "match recall", "PnP success", "accepted", "pos RMSE m",
          "x", "y", "z", "att RMSE deg", "max err m", "loop frames/s", "descriptor frames/s",

@@ -37,10 +37,9 @@ from benchmarks.navigation_indoor import add_room_args, room_segments  # noqa: E
 from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
 from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
 from uavloc.navigation.config import NavigationConfig  # noqa: E402
-from uavloc.navigation.descriptor_reuse import ReusingDescriber  # noqa: E402
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
-from uavloc.navigation.maps import build_global_map  # noqa: E402
+from uavloc.navigation.maps import build_global_map, descriptor_rotation  # noqa: E402
 from uavloc.navigation.pipeline import Navigator, run_navigation  # noqa: E402
 from uavloc.navigation.realtime import CapturedFrame, run_realtime  # noqa: E402
 from uavloc.navigation.synthetic_scene import T_BC_FORWARD  # noqa: E402
@@ -103,8 +102,8 @@ def main() -> None:
     dr = trajectory_errors(t_imu, p_dr, q_dr, truth)["position_rmse_m"]
 
     map_describer = SegmentDescriber(args.model)
-    for f in mapping:
-        f.descriptors = map_describer.describe(f.segments())
+    for f in mapping:  # world-oriented points (descriptor_frame "world") with the mapping poses
+        f.descriptors = map_describer.describe(f.segments(descriptor_rotation("world", f.T_wc)))
     gmap = build_global_map(mapping)
     graph = args.runtime_graph or args.maskrcnn
     extraction = {"pixel_stride": args.pixel_stride}
@@ -115,9 +114,12 @@ def main() -> None:
     if args.reuse_min_iou is not None:
         reuse = dataclasses.replace(reuse, min_box_iou=args.reuse_min_iou)
 
-    def navigator() -> Navigator:
-        nav = Navigator(gmap, camera, T_BC_FORWARD, NavigationConfig(descriptor_reuse=reuse))
+    current: list[Navigator] = []
+
+    def navigator(describe=None) -> Navigator:
+        nav = Navigator(gmap, camera, T_BC_FORWARD, NavigationConfig(descriptor_reuse=reuse), describe)
         nav.initialize(0.0, truth.p[0], truth.v[0], truth.q[0])
+        current[:] = [nav]  # the live front end rotates the points with this filter's attitude
         return nav
 
     # sequential: each model with both cores, every frame
@@ -133,7 +135,7 @@ def main() -> None:
         described[0] += len(segments)
         return live_describer.describe(segments)
 
-    stages = live.stages(describe_counted, reuse)
+    stages = live.stages(describe_counted, reuse, lambda: current[0].current_descriptor_rotation())
     rows = []
     for _ in range(args.repeats):
         described[0] = 0
@@ -182,27 +184,34 @@ def main() -> None:
 def _sequential(args, graph, camera, extraction, captured, navigator, imu, t_imu, truth, reuse) -> list[str]:
     """Every frame through the front end in turn, then the EKF over them: one table row."""
     front = SegmentFrontEnd.from_onnx(graph, camera, extraction)
-    describe = ReusingDescriber(SegmentDescriber(args.model).describe, camera.K, reuse)
+    describer = SegmentDescriber(args.model)
     busy = {"segmenter": 0.0, "extraction": 0.0, "descriptor": 0.0}
+    computed = [0]
+
+    def describe(segments):  # called by the navigator (predicted attitude), timed apart from the loop
+        start = time.perf_counter()
+        out = describer.describe(segments)
+        busy["descriptor"] += time.perf_counter() - start
+        computed[0] += len(segments)
+        return out
+
     frames = []
     for c in captured:
         s0 = time.perf_counter()
         out = front.masks(c.rgb)
         s1 = time.perf_counter()
-        segs = front.segments_from_masks(out, c.rgb, c.depth_m, c.t)
+        frames.append(front.segments_from_masks(out, c.rgb, c.depth_m, c.t))
         s2 = time.perf_counter()
-        segs.descriptors = describe(segs)
-        s3 = time.perf_counter()
-        frames.append(segs)
-        for k, d in zip(busy, (s1 - s0, s2 - s1, s3 - s2)):
+        for k, d in zip(busy, (s1 - s0, s2 - s1)):
             busy[k] += d
-    seq_res = run_navigation(navigator(), imu, t_imu, frames)
+    seq_res = run_navigation(navigator(describe), imu, t_imu, frames)
     seq_ms = {k: 1000 * v / len(captured) for k, v in busy.items()}
-    loop_ms = 1000 * seq_res.stats["frame_s"] / max(len(seq_res.diagnostics), 1)
+    loop_ms = 1000 * seq_res.stats["frame_s"] / max(len(seq_res.diagnostics), 1) - seq_ms["descriptor"]
+    reused = sum(len(f) for f in frames) - computed[0]
     seq_fps = 1000.0 / (sum(seq_ms.values()) + loop_ms)
     seq_rmse = trajectory_errors(t_imu, seq_res.p, seq_res.q, truth)["position_rmse_m"]
     return [f"{seq_ms['segmenter']:.1f}", f"{seq_ms['extraction']:.1f}", f"{seq_ms['descriptor']:.1f}",
-            f"{loop_ms:.1f}", f"{seq_fps:.1f}", f"{seq_rmse:.3f}", f"{describe.computed} / {describe.reused}"]  # fmt: skip
+            f"{loop_ms:.1f}", f"{seq_fps:.1f}", f"{seq_rmse:.3f}", f"{computed[0]} / {reused}"]  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -29,6 +29,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--merge-radius", type=float, default=0.5, help="m; merges observations without instance ids"
     )
     b.add_argument("--pixel-stride", type=int, default=1, help=STRIDE_HELP)
+    b.add_argument(
+        "--descriptor-frame", choices=("world", "camera"), default="world",
+        help="orientation of the points --descriptor sees: world (z up, as SegMap trains; the default) or "
+        "camera; navigate's descriptor_frame must agree",
+    )  # fmt: skip
     b.add_argument("--out", required=True, help="output map .npz")
     b.set_defaults(func=run_build_map)
 
@@ -82,7 +87,7 @@ def _describer(path: str | None):
 
 def run_build_map(args: argparse.Namespace) -> int:
     from .frames_io import load_frames
-    from .maps import build_global_map
+    from .maps import build_global_map, descriptor_rotation
 
     if args.segments:
         frames, camera, _ = load_frames(args.segments)
@@ -91,7 +96,8 @@ def run_build_map(args: argparse.Namespace) -> int:
     describe = _describer(args.descriptor)
     for f in frames:
         if describe is not None:  # a frame without segments gets a [0, D] array
-            f.descriptors = np.asarray(describe(f.segments()), dtype=np.float32)
+            R = descriptor_rotation(args.descriptor_frame, f.T_wc)
+            f.descriptors = np.asarray(describe(f.segments(R)), dtype=np.float32)
         elif f.descriptors is None:
             raise InputError(
                 f"{args.segments or args.frames}: segments have no descriptors; pass --descriptor segmap.onnx"
@@ -99,7 +105,11 @@ def run_build_map(args: argparse.Namespace) -> int:
     gmap = build_global_map(
         frames,
         merge_radius_m=args.merge_radius,
-        meta={"descriptor": args.descriptor or "stored", "camera": camera.to_dict()},
+        meta={
+            "descriptor": args.descriptor or "stored",
+            "camera": camera.to_dict(),
+            **({"descriptor_frame": args.descriptor_frame} if args.descriptor else {}),
+        },  # fmt: skip
     )
     gmap.save(args.out)
     print(
@@ -225,7 +235,7 @@ def run_navigate(args: argparse.Namespace) -> int:
         from .realtime import run_realtime
 
         describer = SegmentDescriber(args.descriptor, intra_op_threads=1)
-        stages = front.stages(describer.describe, cfg.descriptor_reuse)
+        stages = front.stages(describer.describe, cfg.descriptor_reuse, nav.current_descriptor_rotation)
         res = run_realtime(nav, imu, t_imu, captured, stages, speed=args.speed,
                            stage_workers=[args.segmenter_workers, 1])  # fmt: skip
     else:

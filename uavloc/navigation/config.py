@@ -71,8 +71,13 @@ class NavigationConfig:
     # A segment keeps a recent frame's descriptor while its view barely changed (descriptor_reuse.py):
     # the SegMap CNN is the front end's largest cost per frame after the segmenter. Off by default.
     descriptor_reuse: DescriptorReuseConfig = field(default_factory=DescriptorReuseConfig)
+    # Orientation of the points a descriptor model sees (maps.descriptor_rotation): "world" rotates
+    # them with the predicted attitude, as SegMap's z-up training segments are; "camera" leaves them.
+    descriptor_frame: str = "world"
 
     def __post_init__(self) -> None:
+        if self.descriptor_frame not in ("world", "camera"):
+            raise ConfigError(f"descriptor_frame={self.descriptor_frame!r}: choose 'world' or 'camera'")
         if self.centroid_refinement not in ("nn", "none"):
             raise ConfigError(f"centroid_refinement={self.centroid_refinement!r}: choose 'nn' or 'none'")
         if not 0.0 <= self.min_overlap <= 1.0:

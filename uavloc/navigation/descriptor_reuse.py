@@ -84,7 +84,8 @@ class _Described:
 class ReusingDescriber:
     """``ReusingDescriber(describe, K, config)(frame)`` -> descriptors [S, D] of ``frame``'s segments.
 
-    ``describe`` maps a list of [n, 3] point arrays to descriptors (``SegmentDescriber.describe``).
+    ``describe`` maps a list of [n, 3] point arrays to descriptors (``SegmentDescriber.describe``);
+    ``R`` rotates the points it is given (``maps.descriptor_rotation``; the boxes stay in the camera).
     ``computed`` and ``reused`` count segments since construction.
     """
 
@@ -119,10 +120,10 @@ class ReusingDescriber:
         src[rows[take]] = cols[take]
         return src
 
-    def __call__(self, frame: FrameSegments) -> np.ndarray:
+    def __call__(self, frame: FrameSegments, R: np.ndarray | None = None) -> np.ndarray:
         if not self.config.enabled:  # the default: no boxes, no state, every segment described
             self.computed += len(frame)
-            return np.asarray(self.describe(frame.segments()), dtype=np.float32)
+            return np.asarray(self.describe(frame.segments(R)), dtype=np.float32)
         if self._last is not None and frame.t < self._last.t:
             self.reset()  # a new replay or sequence
         boxes = segment_boxes(frame, self.K)
@@ -132,7 +133,8 @@ class ReusingDescriber:
         born = np.full(len(frame), float(frame.t))
         new = None
         if len(fresh) or self._last is None:  # an empty first frame still learns the descriptor size
-            new = np.asarray(self.describe([frame.segment(s) for s in fresh]), dtype=np.float32)
+            segments = frame.segments(R)
+            new = np.asarray(self.describe([segments[s] for s in fresh]), dtype=np.float32)
         dim = new.shape[-1] if new is not None else self._last.descriptors.shape[1]
         descriptors = np.zeros((len(frame), dim), dtype=np.float32)
         if len(fresh):

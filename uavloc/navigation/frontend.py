@@ -108,10 +108,13 @@ class SegmentFrontEnd:
         return self.segments_from_masks(self.masks(rgb), rgb, depth_m, t, T_wc)
 
     def stages(self, describe: Callable[[list[np.ndarray]], np.ndarray] | None = None,
-               reuse: DescriptorReuseConfig | None = None) -> list[Callable]:  # fmt: skip
+               reuse: DescriptorReuseConfig | None = None,
+               rotation: Callable[[], np.ndarray | None] | None = None) -> list[Callable]:  # fmt: skip
         """The front end as two pipeline stages for ``realtime.run_realtime``: a ``CapturedFrame`` ->
         its masks (the segmenter), then masks + depth -> ``FrameSegments`` with descriptors
-        (``reuse``: recent frames' descriptors kept for unchanged views, ``descriptor_reuse.py``)."""
+        (``reuse``: recent frames' descriptors kept for unchanged views, ``descriptor_reuse.py``;
+        ``rotation``: the points' rotation before describing, ``Navigator.current_descriptor_rotation``;
+        None describes camera-frame points)."""
         describe_frame = None
         if describe is not None:
             describe_frame = ReusingDescriber(
@@ -125,7 +128,7 @@ class SegmentFrontEnd:
             frame, out = item
             segments = self.segments_from_masks(out, frame.rgb, frame.depth_m, frame.t)
             if describe_frame is not None:
-                segments.descriptors = describe_frame(segments)
+                segments.descriptors = describe_frame(segments, rotation() if rotation else None)
             return segments
 
         return [segment, extract]

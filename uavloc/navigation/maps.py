@@ -26,7 +26,10 @@ from uavloc.geometry import transform_points
 from uavloc.io_atomic import atomic_write
 from uavloc.segments.segmappy_io import flatten_segments
 
-__all__ = ["FrameSegments", "SegmentMap", "LocalMap", "build_global_map", "local_map", "MAP_FORMAT"]
+__all__ = [
+    "FrameSegments", "SegmentMap", "LocalMap", "build_global_map", "local_map", "descriptor_rotation",
+    "DESCRIPTOR_FRAMES", "MAP_FORMAT",
+]  # fmt: skip
 
 MAP_FORMAT = "uavloc-segment-map"
 MAP_VERSION = 1
@@ -91,8 +94,37 @@ class FrameSegments:
     def segment(self, s: int) -> np.ndarray:
         return self.points[self.offsets[s] : self.offsets[s + 1]]
 
-    def segments(self) -> list[np.ndarray]:
-        return [self.segment(s) for s in range(len(self))]
+    def segments(self, R: np.ndarray | None = None) -> list[np.ndarray]:
+        """Each segment's points [n, 3]; rotated by ``R`` (3x3) when given, e.g. ``R_wc`` for
+        :func:`descriptor_rotation` (the descriptor's frame), camera frame otherwise."""
+        if R is None:
+            return [self.segment(s) for s in range(len(self))]
+        rotated = self.points @ np.asarray(R, dtype=np.float64).T
+        return [rotated[self.offsets[s] : self.offsets[s + 1]] for s in range(len(self))]
+
+
+DESCRIPTOR_FRAMES = ("world", "camera")
+
+
+def descriptor_rotation(frame: str, R_wc: np.ndarray | None) -> np.ndarray | None:
+    """The rotation applied to a frame's camera-frame points before they are described.
+
+    "world": the points take the world's orientation (``R_wc``, the reference pose for mapping runs,
+    the EKF's predicted attitude in flight). SegMap grids are built z-up and aligned about the
+    vertical (``uavloc.segments.preprocess``), as its training segments are, so only then is a
+    descriptor the same for the same object seen from another heading. "camera": raw camera-frame
+    points (a descriptor model trained on camera-frame segments).
+    """
+    if frame not in DESCRIPTOR_FRAMES:
+        raise InputError(f"descriptor frame {frame!r}: choose one of {', '.join(DESCRIPTOR_FRAMES)}")
+    if frame == "camera":
+        return None
+    if R_wc is None:
+        raise InputError(
+            "describing segments in the world frame needs the frame's attitude (T_wc); "
+            "give mapping frames their poses, or use descriptor frame 'camera'"
+        )
+    return np.asarray(R_wc, dtype=np.float64)[:3, :3]
 
 
 @dataclass

@@ -22,7 +22,7 @@ from .config import NavigationConfig
 from .descriptor_reuse import ReusingDescriber
 from .eskf import ErrorStateEKF
 from .fusion import DelayedFusion, LandmarkMeasurement, PoseMeasurement
-from .maps import FrameSegments, LocalMap, SegmentMap, local_map
+from .maps import FrameSegments, LocalMap, SegmentMap, descriptor_rotation, local_map
 from .matching import MatchConfig, Matches, SegmentMatcher
 from .pnp import body_pose_covariance, solve_segment_pnp
 
@@ -51,6 +51,12 @@ class Navigator:
         self.T_bc = np.asarray(T_bc, dtype=np.float64)
         config = NavigationConfig() if config is None else config
         self.config = config
+        built = global_map.meta.get("descriptor_frame")
+        if built is not None and built != config.descriptor_frame:
+            raise InputError(
+                f"the map's descriptors were computed in the {built} frame but descriptor_frame is "
+                f"{config.descriptor_frame!r}; set descriptor_frame={built} or rebuild the map"
+            )
         self.describe = describe
         self._describe_frame = (
             ReusingDescriber(describe, camera.K, config.descriptor_reuse) if describe is not None else None
@@ -74,6 +80,14 @@ class Navigator:
     def add_imu(self, t: float, gyro: np.ndarray, accel: np.ndarray) -> None:
         self.fusion.add_imu(t, gyro, accel)
 
+    def current_descriptor_rotation(self) -> np.ndarray | None:
+        """Rotation for describing a frame captured now (``maps.descriptor_rotation`` with the filter's
+        latest attitude), for a front end that describes in its own thread. The attitude is a frame
+        or two old by then: yaw is removed by the grid's alignment and roll/pitch barely move."""
+        state = self.ekf.state
+        R_wc = None if state is None else state.R @ self.T_bc[:3, :3]
+        return descriptor_rotation(self.config.descriptor_frame, R_wc)
+
     def add_frame(self, frame: FrameSegments) -> dict:
         """Localise one frame (captured at ``frame.t``) and update the EKF; returns its diagnostics."""
         cfg = self.config
@@ -88,7 +102,9 @@ class Navigator:
         if frame.descriptors is None:
             if self.describe is None:
                 raise InputError("frame segments carry no descriptors and no descriptor model was given")
-            frame.descriptors = self._describe_frame(frame)
+            frame.descriptors = self._describe_frame(
+                frame, descriptor_rotation(cfg.descriptor_frame, T_wc_pred[:3, :3])
+            )
         local = local_map(frame, T_wc_pred)
         sigma_pos = float(np.sqrt(np.trace(pred.P[0:3, 0:3])))
         gate_m = max(cfg.match.max_centroid_m, cfg.max_centroid_sigma * sigma_pos)

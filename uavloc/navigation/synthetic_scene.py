@@ -21,7 +21,7 @@ import numpy as np
 from uavloc.geometry import R_BC_FORWARD, PinholeCamera, invert, make_pose, transform_points
 from uavloc.segments.eigen_features import eigen_features
 
-from .maps import FrameSegments
+from .maps import FrameSegments, descriptor_rotation
 
 __all__ = [
     "SceneObjects",
@@ -183,8 +183,8 @@ def describe_frames(
             ) / np.sqrt(scene.codes.shape[1])
         elif kind == "eigen":
             d = np.nan_to_num(eigen_features(f.points, f.seg_index, len(f)))
-        else:
-            d = kind(f.segments())
+        else:  # world-oriented points (maps.descriptor_rotation) with the frame's reference attitude
+            d = kind(f.segments(descriptor_rotation("world", f.T_wc)))
         f.descriptors = np.asarray(d, dtype=np.float32)
 
 
