@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._common import machine, print_table  # noqa: E402
+from datasets.segmap.flights import coco_instance_masks, instance_ids_by_iou  # noqa: E402
 from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
 from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
 from uavloc.navigation.config import InitConfig, NavigationConfig  # noqa: E402
@@ -44,50 +45,10 @@ from uavloc.navigation.synthetic_scene import T_BC_FORWARD  # noqa: E402
 from uavloc.segments.eigen_features import eigen_features  # noqa: E402
 
 
-def gt_masks(seq: Path):
-    """name -> (masks, labels 0-based, scores, instance ids) from the sequence's COCO RLE file."""
-    from pycocotools import mask as mask_utils
-
-    coco = json.loads((seq / "annotations.json").read_text())
-    by_image: dict[int, list] = {}
-    for a in coco["annotations"]:
-        by_image.setdefault(a["image_id"], []).append(a)
-    out = {}
-    for im in coco["images"]:
-        anns = by_image.get(im["id"], [])
-        name = Path(im["file_name"]).stem
-        if not anns:
-            out[name] = (
-                np.zeros((0, im["height"], im["width"]), bool),
-                np.zeros(0, int),
-                np.zeros(0),
-                np.zeros(0, int),
-            )
-            continue
-        masks = np.stack([mask_utils.decode(a["segmentation"]).astype(bool) for a in anns])
-        out[name] = (masks, np.array([a["category_id"] - 1 for a in anns]), np.ones(len(anns)),
-                     np.array([a.get("instance_id", -1) for a in anns]))  # fmt: skip
-    return out
-
-
-def instance_ids_by_iou(
-    pred: np.ndarray, gt: np.ndarray, gt_ids: np.ndarray, min_iou: float = 0.5
-) -> np.ndarray:
-    """Ground-truth instance id of each predicted mask (best mask IoU >= min_iou, else -1): scores matches."""
-    if len(pred) == 0 or len(gt) == 0:
-        return np.full(len(pred), -1, dtype=np.int64)
-    a = pred.reshape(len(pred), -1).astype(np.float32)
-    b = gt.reshape(len(gt), -1).astype(np.float32)
-    inter = a @ b.T
-    iou = inter / (a.sum(1)[:, None] + b.sum(1)[None] - inter + 1e-9)
-    best = iou.argmax(1)
-    return np.where(iou[np.arange(len(pred)), best] >= min_iou, np.asarray(gt_ids)[best], -1)
-
-
 def segment_flight(seq: Path, maskrcnn: str | None):
     """Segments of every frame of a flight, and the mean seconds per frame of masks + extraction."""
     items, camera, scale = read_rgbd_sequence(seq)
-    table = gt_masks(seq)
+    table = coco_instance_masks(seq)
     if maskrcnn:
         front = SegmentFrontEnd.from_onnx(maskrcnn, camera)
         segment = front.masks
