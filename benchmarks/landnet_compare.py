@@ -87,7 +87,9 @@ def main() -> None:
         running: list[tuple[str, subprocess.Popen, float, object]] = []
         logs = ROOT / "logs" / "benchmarks"
         logs.mkdir(parents=True, exist_ok=True)
-        first = not (ROOT / "data" / "synth" / "landing_seed0").is_dir()  # let one run generate the data
+        roots = [e.split("=", 1)[1] for e in args.extra if e.startswith("data.root=")]
+        root = Path(roots[-1]) if roots else ROOT / "data" / "synth" / "landing_seed0"
+        first = not root.is_dir()  # let one run generate the data
         while pending or running:
             while pending and len(running) < (1 if first else max(args.parallel, 1)):
                 e = pending.pop(0)
