@@ -82,8 +82,9 @@ class Navigator:
 
     def current_descriptor_rotation(self) -> np.ndarray | None:
         """Rotation for describing a frame captured now (``maps.descriptor_rotation`` with the filter's
-        latest attitude), for a front end that describes in its own thread. The attitude is a frame
-        or two old by then: yaw is removed by the grid's alignment and roll/pitch barely move."""
+        latest attitude), for a front end that describes in its own thread. That attitude is the
+        newest IMU sample's, up to the front end's latency after the capture: the grid's alignment
+        removes the yaw that moved meanwhile, and roll and pitch barely move in that time."""
         state = self.ekf.state
         R_wc = None if state is None else state.R @ self.T_bc[:3, :3]
         return descriptor_rotation(self.config.descriptor_frame, R_wc)
