@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import pickle
 import sys
 import time
@@ -33,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._common import machine, print_table  # noqa: E402
-from datasets.segmap.flights import coco_instance_masks, instance_ids_by_iou  # noqa: E402
+from datasets.segmap.flights import CocoInstanceMasks, instance_ids_by_iou  # noqa: E402
 from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
 from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
 from uavloc.navigation.config import InitConfig, NavigationConfig  # noqa: E402
@@ -48,13 +47,12 @@ from uavloc.segments.eigen_features import eigen_features  # noqa: E402
 def segment_flight(seq: Path, maskrcnn: str | None):
     """Segments of every frame of a flight, and the mean seconds per frame of masks + extraction."""
     items, camera, scale = read_rgbd_sequence(seq)
-    table = coco_instance_masks(seq)
+    table = CocoInstanceMasks(seq)
     if maskrcnn:
         front = SegmentFrontEnd.from_onnx(maskrcnn, camera)
         segment = front.masks
     else:
-        names = [c["name"] for c in json.loads((seq / "annotations.json").read_text())["categories"]]
-        front = SegmentFrontEnd(None, camera, class_names=names)  # names: People is dropped (dynamic)
+        front = SegmentFrontEnd(None, camera, class_names=table.class_names)  # People is dropped (dynamic)
     frames, busy, scoring = [], 0.0, [0.0]
     for it in items:
         gt = table[it.name]

@@ -21,6 +21,7 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,44 +31,57 @@ from uavloc.errors import DataError, InputError
 from uavloc.geometry import transform_points
 from uavloc.segments.segmappy_io import SegmentSet, make_manifest, write_segment_set
 
-__all__ = ["coco_instance_masks", "instance_ids_by_iou", "FlightSegments", "segments_of_flights", "main"]
+__all__ = [
+    "CocoInstanceMasks",
+    "instance_ids_by_iou",
+    "FlightSegments",
+    "segments_of_flights",
+    "main",
+]
 
 
-def coco_instance_masks(
-    seq: str | os.PathLike,
-) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """Image stem -> (masks [K,H,W] bool, labels [K] 0-based, scores [K] = 1, instance ids [K]) from
-    the flight's ``annotations.json`` (RLE or polygons, via pycocotools)."""
-    from pycocotools import mask as mask_utils
+class CocoInstanceMasks(Mapping):
+    """Image stem -> (masks [K,H,W] bool, labels [K] 0-based, scores [K] = 1, instance ids [K]) of a
+    flight's ``annotations.json`` (RLE or polygons, via pycocotools), decoded when a frame is asked
+    for: a 30 Hz flight's masks would take gigabytes at once. ``class_names`` from its categories."""
 
-    path = Path(seq) / "annotations.json"
-    if not path.is_file():
-        raise DataError(f"{path}: missing; the flight needs COCO instance annotations with instance_id")
-    try:
-        coco = json.loads(path.read_text(encoding="utf-8"))
-        images, annotations = coco["images"], coco["annotations"]
-    except (json.JSONDecodeError, KeyError, TypeError) as exc:
-        raise DataError(f"{path}: not a COCO file ({exc}); fix: write images and annotations") from None
-    by_image: dict[int, list] = {}
-    for a in annotations:
-        by_image.setdefault(a["image_id"], []).append(a)
-    out = {}
-    for im in images:
+    def __init__(self, seq: str | os.PathLike):
+        path = Path(seq) / "annotations.json"
+        if not path.is_file():
+            raise DataError(f"{path}: missing; the flight needs COCO instance annotations with instance_id")
+        try:
+            coco = json.loads(path.read_text(encoding="utf-8"))
+            images, annotations = coco["images"], coco["annotations"]
+            self.class_names = [c["name"] for c in coco.get("categories", [])]
+        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise DataError(f"{path}: not a COCO file ({exc}); fix: write images and annotations") from None
+        by_image: dict[int, list] = {}
+        for a in annotations:
+            by_image.setdefault(a["image_id"], []).append(a)
+        self._images = {Path(im["file_name"]).stem: (im, by_image.get(im["id"], [])) for im in images}
+
+    def __len__(self) -> int:
+        return len(self._images)
+
+    def __iter__(self):
+        return iter(self._images)
+
+    def __getitem__(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        from pycocotools import mask as mask_utils
+
+        im, anns = self._images[name]
         h, w = int(im["height"]), int(im["width"])
-        anns = by_image.get(im["id"], [])
         masks = np.zeros((len(anns), h, w), bool)
         for k, a in enumerate(anns):
             seg = a["segmentation"]
-            rle = mask_utils.frPyObjects(seg, h, w) if isinstance(seg, list) else seg
-            m = mask_utils.decode(rle)
+            m = mask_utils.decode(mask_utils.frPyObjects(seg, h, w) if isinstance(seg, list) else seg)
             masks[k] = (m.max(axis=2) if m.ndim == 3 else m).astype(bool)
-        out[Path(im["file_name"]).stem] = (
+        return (
             masks,
             np.array([a["category_id"] - 1 for a in anns], dtype=np.int64),
             np.ones(len(anns)),
             np.array([a.get("instance_id", -1) for a in anns], dtype=np.int64),
         )
-    return out
 
 
 def instance_ids_by_iou(
@@ -119,16 +133,16 @@ def segments_of_flights(
     points, sids, dids, sources, labels_of = [], [], [], [], {}
     unmatched = frames = 0
     class_names: list[str] | None = None
+    model = None
+    if segmenter is not None:  # one session for every flight; each flight brings its own camera
+        from uavloc.instseg.segmenter import InstanceSegmenter
+
+        model = InstanceSegmenter(segmenter, score_threshold=score_threshold)
     for seq in map(Path, flights):
         items, camera, scale = read_rgbd_sequence(seq)
-        table = coco_instance_masks(seq)
-        if segmenter is not None:
-            front = SegmentFrontEnd.from_onnx(segmenter, camera, extraction, score_threshold=score_threshold)
-            predict = front.masks
-        else:
-            names = [c["name"] for c in json.loads((seq / "annotations.json").read_text())["categories"]]
-            front = SegmentFrontEnd(None, camera, extraction, class_names=names)
-            predict = None
+        table = CocoInstanceMasks(seq)
+        names = model.class_names if model is not None else table.class_names
+        front = SegmentFrontEnd(None, camera, extraction, class_names=names)
         class_names = class_names or front.class_names
         room = seq.name.split("_")[0]
         for it in items[::frame_step]:
@@ -137,9 +151,14 @@ def segments_of_flights(
             gt = table[it.name]
             rgb, depth = load_rgbd(it, scale)
             out = gt
-            if predict is not None:
-                masks, labels, scores = predict(rgb)
-                out = (masks, labels, scores, instance_ids_by_iou(masks, gt[0], gt[3], min_iou))
+            if model is not None:
+                det = model(rgb)
+                out = (
+                    det.masks,
+                    det.labels,
+                    det.scores,
+                    instance_ids_by_iou(det.masks, gt[0], gt[3], min_iou),
+                )
             frame = front.segments_from_masks(out, rgb, depth, it.t)
             frames += 1
             world = transform_points(it.T_wc, frame.points)

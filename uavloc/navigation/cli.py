@@ -30,7 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     b.add_argument("--pixel-stride", type=int, default=1, help=STRIDE_HELP)
     b.add_argument(
-        "--descriptor-frame", choices=("world", "camera"), default="world",
+        "--descriptor-frame", choices=("world", "camera"), default="world",  # maps.DESCRIPTOR_FRAMES
         help="orientation of the points --descriptor sees: world (z up, as SegMap trains; the default) or "
         "camera; navigate's descriptor_frame must agree",
     )  # fmt: skip

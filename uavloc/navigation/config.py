@@ -13,6 +13,7 @@ from uavloc.errors import ConfigError
 
 from .descriptor_reuse import DescriptorReuseConfig
 from .eskf import EkfNoise
+from .maps import DESCRIPTOR_FRAMES
 from .matching import MatchConfig
 from .pnp import PnPConfig
 
@@ -76,8 +77,10 @@ class NavigationConfig:
     descriptor_frame: str = "world"
 
     def __post_init__(self) -> None:
-        if self.descriptor_frame not in ("world", "camera"):
-            raise ConfigError(f"descriptor_frame={self.descriptor_frame!r}: choose 'world' or 'camera'")
+        if self.descriptor_frame not in DESCRIPTOR_FRAMES:
+            raise ConfigError(
+                f"descriptor_frame={self.descriptor_frame!r}: choose one of {', '.join(DESCRIPTOR_FRAMES)}"
+            )
         if self.centroid_refinement not in ("nn", "none"):
             raise ConfigError(f"centroid_refinement={self.centroid_refinement!r}: choose 'nn' or 'none'")
         if not 0.0 <= self.min_overlap <= 1.0:

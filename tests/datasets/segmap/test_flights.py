@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pycocotools import mask as mask_utils
 
-from datasets.segmap.flights import coco_instance_masks, instance_ids_by_iou, main, segments_of_flights
+from datasets.segmap.flights import CocoInstanceMasks, instance_ids_by_iou, main, segments_of_flights
 from uavloc.errors import DataError
 from uavloc.geometry import invert
 from uavloc.instseg.rgbd_io import read_intrinsics, read_poses
@@ -48,7 +48,7 @@ def test_ground_truth_segments_land_on_their_instance_masks(tiny_indoor_root):
             np.sort(seg.duplicate_ids[seg.segment_ids == sid]), np.arange((seg.segment_ids == sid).sum())
         )
     intr = read_intrinsics(flights[0] / "intrinsics.json")
-    masks = {f.name: coco_instance_masks(f) for f in flights}
+    masks = {f.name: CocoInstanceMasks(f) for f in flights}
     poses = {(f.name, n): T for f in flights for _, n, T in zip(*read_poses(f / "poses.csv"))}
     key_of_sid: dict[int, tuple[str, int]] = {}
     inside = []
