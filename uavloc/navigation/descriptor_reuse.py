@@ -11,7 +11,7 @@ the assignment is one-to-one, so two segments never share one descriptor.
 Frames must come in time order (one front-end thread); an earlier time starts over.
 
 Off by default: it halves the CNN calls on the rendered room and moves descriptor retrieval by
-about a point (``benchmarks/descriptor_reuse_retrieval.py``), but the real-time runs there track
+at most 3 points (``benchmarks/descriptor_reuse_retrieval.py``), but the real-time runs there track
 worse with it (median 0.258 against 0.173 m), for a reason not yet found (docs/navigation.md,
 "The descriptor's frame").
 """
