@@ -13,7 +13,10 @@ Backbones (``backbone=``):
 - ``resnet50_fpn``: torchvision's ResNet-50 FPN (the thesis's model; the benchmark's reference).
 
 Lite settings (input size, RPN proposals, box representation size, mask head width, detections
-per image) are constructor arguments, i.e. config keys. Nothing is downloaded: all builders get
+per image) are constructor arguments, i.e. config keys. ``head_norm="batchnorm"`` puts trained
+BatchNorm in the FPN, the RPN conv and the mask head convs, as torchvision's ``_v2`` Mask R-CNN
+does: a from-scratch lite model trains better with it, and the exported graph folds it into the
+convs (no runtime cost). Nothing is downloaded: all builders get
 ``weights=None``; ``weights_path`` (a full state dict of this class or of a torchvision Mask
 R-CNN; non-matching shapes are skipped, as the thesis loads "only the same parts") and
 ``backbone_weights_path`` (the backbone body) load local files.
@@ -41,7 +44,7 @@ from torchvision.models.detection.backbone_utils import BackboneWithFPN, resnet_
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
 from torchvision.models.detection.transform import resize_boxes
-from torchvision.ops import FeaturePyramidNetwork
+from torchvision.ops import Conv2dNormActivation, FeaturePyramidNetwork
 from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 
 from models.export_api import ExportSpec
@@ -52,6 +55,8 @@ from uavloc.model_metadata import TensorSpec
 FAMILY = "maskrcnn"
 MOBILEONE_BACKBONES = tuple(f"mobileone_s{i}_fpn" for i in range(5))
 BACKBONES = ("mobilenet_v3_large_fpn", *MOBILEONE_BACKBONES, "resnet50_fpn")
+# Normalisation of the FPN, RPN conv and mask head: none (torchvision's v1 heads) or trained BN.
+HEAD_NORMS = {"none": None, "batchnorm": nn.BatchNorm2d}
 # Exported masks: "roi" = [N,1,M,M] probabilities the runtime pastes into the boxes it keeps;
 # "image" = [N,1,H,W] pasted inside the graph, as torchvision exports them.
 EXPORT_MASKS = ("roi", "image")
@@ -62,7 +67,14 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 class TimmFPNBackbone(nn.Module):
     """A timm ``features_only`` encoder + torchvision FPN with ``out_channels`` (MaskRCNN's contract)."""
 
-    def __init__(self, name: str, out_indices: Sequence[int], fpn_channels: int, weights_path: str | None):
+    def __init__(
+        self,
+        name: str,
+        out_indices: Sequence[int],
+        fpn_channels: int,
+        weights_path: str | None,
+        norm_layer: type[nn.Module] | None = None,
+    ):
         super().__init__()
         import timm
 
@@ -71,7 +83,10 @@ class TimmFPNBackbone(nn.Module):
             kwargs = dict(pretrained=True, pretrained_cfg_overlay=dict(file=str(weights_path)))
         self.body = timm.create_model(name, features_only=True, out_indices=tuple(out_indices), **kwargs)
         self.fpn = FeaturePyramidNetwork(
-            self.body.feature_info.channels(), fpn_channels, extra_blocks=LastLevelMaxPool()
+            self.body.feature_info.channels(),
+            fpn_channels,
+            extra_blocks=LastLevelMaxPool(),
+            norm_layer=norm_layer,
         )
         self.out_channels = int(fpn_channels)
 
@@ -80,7 +95,12 @@ class TimmFPNBackbone(nn.Module):
         return self.fpn(OrderedDict((str(i), f) for i, f in enumerate(features)))
 
 
-def _mobilenet_backbone(fpn_channels: int, trainable_layers: int, weights_path: str | None) -> nn.Module:
+def _mobilenet_backbone(
+    fpn_channels: int,
+    trainable_layers: int,
+    weights_path: str | None,
+    norm_layer: type[nn.Module] | None = None,
+) -> nn.Module:
     """MobileNetV3-Large FPN as torchvision's ``_mobilenet_extractor`` but with a settable FPN width."""
     from torchvision.models import mobilenet_v3_large
 
@@ -96,7 +116,9 @@ def _mobilenet_backbone(fpn_channels: int, trainable_layers: int, weights_path: 
     returned = [num_stages - 2, num_stages - 1]
     return_layers = {f"{stage_indices[k]}": str(v) for v, k in enumerate(returned)}
     in_channels = [body[stage_indices[i]].out_channels for i in returned]
-    return BackboneWithFPN(body, return_layers, in_channels, fpn_channels, extra_blocks=LastLevelMaxPool())
+    return BackboneWithFPN(
+        body, return_layers, in_channels, fpn_channels, extra_blocks=LastLevelMaxPool(), norm_layer=norm_layer
+    )
 
 
 def _load_partial(module: nn.Module, path: str | Path, prefix_candidates: Sequence[str] = ("",)) -> int:
@@ -144,6 +166,17 @@ def _make_separable(detector: MaskRCNN) -> None:
     detector.rpn.head.conv = nn.Sequential(
         *(_separable_conv(layer[0].in_channels, relu=True) for layer in conv)
     )
+
+
+def _normalise_rpn_conv(detector: MaskRCNN, norm_layer: type[nn.Module]) -> None:
+    """The RPN's 3x3 conv with a norm before its ReLU (torchvision's ``RPNHead`` takes no norm)."""
+    head = detector.rpn.head
+    convs = []
+    for layer in head.conv:
+        block = Conv2dNormActivation(layer[0].in_channels, layer[0].out_channels, 3, norm_layer=norm_layer)
+        nn.init.normal_(block[0].weight, std=0.01)  # RPNHead's initialisation
+        convs.append(block)
+    head.conv = nn.Sequential(*convs)
 
 
 class MaskRCNNExport(nn.Module):
@@ -213,6 +246,7 @@ class MaskRCNNLite(nn.Module):
         fpn_min_stride: int = 4,
         export_masks: str = "roi",
         separable_convs: bool = False,
+        head_norm: str = "none",
     ):
         super().__init__()
         self.class_names = [str(c) for c in class_names]
@@ -224,10 +258,15 @@ class MaskRCNNLite(nn.Module):
         if export_masks not in EXPORT_MASKS:
             raise ValueError(f"export_masks {export_masks!r} is not one of {EXPORT_MASKS}")
         self.export_masks = export_masks
+        if head_norm not in HEAD_NORMS:
+            raise ValueError(f"head_norm {head_norm!r} is not one of {tuple(HEAD_NORMS)}")
+        if separable_convs and head_norm != "none":
+            raise ValueError("separable_convs and head_norm together are not supported; fix: set one")
+        norm = HEAD_NORMS[head_norm]
         self.mask_size = 2 * int(mask_roi_size)  # the mask predictor's deconvolution doubles the RoI
         if backbone == "mobilenet_v3_large_fpn":
             body = _mobilenet_backbone(
-                int(fpn_channels), int(trainable_backbone_layers), backbone_weights_path
+                int(fpn_channels), int(trainable_backbone_layers), backbone_weights_path, norm
             )
             featmaps = ["0", "1"]
         elif backbone in MOBILEONE_BACKBONES:
@@ -237,7 +276,7 @@ class MaskRCNNLite(nn.Module):
                 )
             indices = (1, 2, 3, 4) if int(fpn_min_stride) == 4 else (2, 3, 4)  # timm stages at strides 4..32
             body = TimmFPNBackbone(
-                backbone[: -len("_fpn")], indices, int(fpn_channels), backbone_weights_path
+                backbone[: -len("_fpn")], indices, int(fpn_channels), backbone_weights_path, norm
             )
             featmaps = [str(i) for i in range(len(indices))]
         else:
@@ -248,6 +287,10 @@ class MaskRCNNLite(nn.Module):
                 norm_layer=nn.BatchNorm2d,
                 trainable_layers=min(int(trainable_backbone_layers), 5),
             )
+            if norm is not None:  # the same encoder, its FPN rebuilt with the head norm
+                body.fpn = FeaturePyramidNetwork(
+                    [256, 512, 1024, 2048], body.out_channels, LastLevelMaxPool(), norm_layer=norm
+                )
             if backbone_weights_path:
                 _load_partial(body.body, backbone_weights_path, ("backbone.body.", ""))
             featmaps = ["0", "1", "2", "3"]
@@ -284,11 +327,13 @@ class MaskRCNNLite(nn.Module):
             box_nms_thresh=float(box_nms_thresh),
             box_detections_per_img=int(box_detections_per_img),
             mask_roi_pool=mask_pool,
-            mask_head=MaskRCNNHeads(c, mask_layers, 1),
+            mask_head=MaskRCNNHeads(c, mask_layers, 1, norm_layer=norm),
             mask_predictor=MaskRCNNPredictor(mask_layers[-1], mask_layers[-1], n_labels),
         )
         if separable_convs:
             _make_separable(self.detector)
+        if norm is not None:
+            _normalise_rpn_conv(self.detector, norm)
         self.export_size = tuple(int(s) for s in export_size)
         self.preprocessing = {
             "min_size": int(min_size),

@@ -14,6 +14,9 @@ net:
   # Depthwise-separable 3x3 convs in the FPN outputs and the RPN head (SSDLite-style): at 640x480 the
   # dense ones on the stride-4 level cost about as much as a MobileOne-S1 encoder.
   separable_convs: false
+  # none | batchnorm: trained BN in the FPN, RPN conv and mask head convs (torchvision's v2 heads); the
+  # exported graph folds it into the convs, so it costs nothing at run time.
+  head_norm: none
   trainable_backbone_layers: 6
   # Test-time short side / long-side cap; training picks one of min_size_train per image (random resize).
   min_size: 480

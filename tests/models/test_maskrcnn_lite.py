@@ -87,20 +87,31 @@ def test_weights_files_are_local_and_partial(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "backbone, export_masks, separable",
+    "backbone, export_masks, separable, head_norm",
     [
-        ("mobilenet_v3_large_fpn", "image", False),
-        ("mobileone_s0_fpn", "image", False),
-        ("mobileone_s0_fpn", "roi", True),
+        ("mobilenet_v3_large_fpn", "image", False, "none"),
+        ("mobileone_s0_fpn", "image", False, "none"),
+        ("mobileone_s0_fpn", "roi", True, "none"),
+        ("mobileone_s0_fpn", "roi", False, "batchnorm"),
     ],
 )
-def test_export_dynamic_size_and_empty_outputs(tmp_path, backbone, export_masks, separable):
+def test_export_dynamic_size_and_empty_outputs(tmp_path, backbone, export_masks, separable, head_norm):
     torch.manual_seed(0)
     net = MaskRCNNLite(backbone=backbone, box_score_thresh=0.0, export_masks=export_masks,
-                       separable_convs=separable, **TINY)  # fmt: skip
+                       separable_convs=separable, head_norm=head_norm, **TINY)  # fmt: skip
     if separable:  # depthwise 3x3 in the FPN outputs and the RPN conv
         assert net.detector.backbone.fpn.layer_blocks[0][0].groups == TINY["fpn_channels"]
         assert net.detector.rpn.head.conv[0][0].groups == TINY["fpn_channels"]
+    if head_norm == "batchnorm":  # trained BN after every FPN, RPN and mask-head conv
+        d = net.detector
+        for module in (d.backbone.fpn, d.rpn.head.conv, d.roi_heads.mask_head):
+            convs = [m for m in module.modules() if isinstance(m, torch.nn.Conv2d)]
+            norms = [m for m in module.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+            assert len(norms) == len(convs) > 0
+        net.train()  # learn some non-trivial running statistics, so the folded graph is tested
+        with torch.no_grad():
+            net([torch.rand(3, 72, 96)], [_target(72, 96)])
+        net.eval()
     # untrained regressors may push every box off the image; zeroed, boxes are anchors (non-empty)
     for layer in (net.detector.rpn.head.bbox_pred, net.detector.roi_heads.box_predictor.bbox_pred):
         torch.nn.init.zeros_(layer.weight)
@@ -122,6 +133,13 @@ def test_export_dynamic_size_and_empty_outputs(tmp_path, backbone, export_masks,
             pasted = net([image[0]])[0]  # torchvision's own eval output: boxes in input pixels
         assert detection_parity(want, [boxes, labels, scores, masks])["passed"]
         np.testing.assert_allclose(want[0], pasted["boxes"].numpy(), atol=1e-3)
+
+
+def test_head_norm_option_is_checked():
+    with pytest.raises(ValueError, match="head_norm"):
+        MaskRCNNLite(**TINY, head_norm="groupnorm")
+    with pytest.raises(ValueError, match="together"):
+        MaskRCNNLite(**TINY, head_norm="batchnorm", separable_convs=True)
 
 
 def test_export_masks_option_is_checked():
