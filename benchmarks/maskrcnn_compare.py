@@ -60,7 +60,10 @@ VARIANTS = {
         ["model.net.representation_size=1024", "model.net.mask_head_layers=[256,256,256,256]"],
     ),
     # trained BN in the FPN, RPN conv and mask head (folded into the convs in the exported graph)
-    "mobileone_s0_fpn_p2_bn": ("mobileone_s0_fpn", ["model.net.fpn_min_stride=4", "model.net.head_norm=batchnorm"]),
+    "mobileone_s0_fpn_p2_bn": (
+        "mobileone_s0_fpn",
+        ["model.net.fpn_min_stride=4", "model.net.head_norm=batchnorm"],
+    ),
     "mobileone_s1_fpn_bn": ("mobileone_s1_fpn", ["model.net.head_norm=batchnorm"]),
 }
 
