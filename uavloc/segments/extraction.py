@@ -31,6 +31,7 @@ import numpy as np
 
 from uavloc.errors import InputError
 from uavloc.io_atomic import atomic_text_file
+from uavloc.segments import extraction_kernels
 from uavloc.segments.segmappy_io import SegmentSet, make_manifest, offsets_from_counts, write_segment_set
 
 COLOURS_FILE = "colours_database.csv"
@@ -159,6 +160,96 @@ def _voxel_keys(seg: np.ndarray, points: np.ndarray, voxel_m: float) -> np.ndarr
     return codes.reshape(-1)
 
 
+def _voxels_numpy(masks, step, depth, K, T_wc, rgb, palette, config):
+    """The numpy path of `extract_segments` over the kept masks: which are big enough, their 2D
+    centres, raw centroids and counts, and the voxel points, colours (float) and segment of each."""
+    n_seg = len(masks)
+    # one nonzero over the stacked masks: every (sampled) mask pixel, its instance and (u, v)
+    seg, v, u = np.nonzero(masks[:, ::step, ::step])
+    v, u = v * step, u * step
+    area = np.bincount(seg, minlength=n_seg).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centres = (
+            np.stack(
+                [
+                    np.bincount(seg, weights=u, minlength=n_seg),
+                    np.bincount(seg, weights=v, minlength=n_seg),
+                ],
+                1,
+            )
+            / area[:, None]
+        )
+    z_ok = np.isfinite(depth) & (depth >= config.min_depth_m) & (depth <= config.max_depth_m)
+    ok = z_ok[v, u]
+    seg, v, u = seg[ok], v[ok], u[ok]
+    counts = np.bincount(seg, minlength=n_seg) * step * step
+    big = counts >= config.min_points
+    take = big[seg]
+    seg, v, u = seg[take], v[take], u[take]
+    z = depth[v, u].astype(np.float64)
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    points_c = np.stack([(u - cx) * (z / fx), (v - cy) * (z / fy), z], axis=1)
+    points_w = points_c @ T_wc[:3, :3].T + T_wc[:3, 3]
+    colours = np.asarray(rgb)[v, u].astype(np.float64) if rgb is not None else palette[seg]
+    raw_counts = np.bincount(seg, minlength=n_seg).astype(np.float64)
+    centroids = np.stack([np.bincount(seg, weights=points_w[:, a], minlength=n_seg) for a in range(3)], 1)
+    centroids /= np.maximum(raw_counts, 1.0)[:, None]
+    raw_counts *= step * step
+    if not big.any() or not config.voxel_m:
+        return big, centres, centroids, raw_counts, points_w, colours, seg
+    keys = _voxel_keys(seg, points_w, float(config.voxel_m))
+    uniq, inverse, vcount = np.unique(keys, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    vox_seg = np.zeros(len(uniq), dtype=np.int64)
+    vox_seg[inverse] = seg
+    sums = np.stack(
+        [np.bincount(inverse, weights=c, minlength=len(uniq)) for c in (*points_w.T, *colours.T)], 1
+    )
+    # keys are segment-major, so the voxels come out grouped by segment
+    return (
+        big,
+        centres,
+        centroids,
+        raw_counts,
+        sums[:, :3] / vcount[:, None],
+        sums[:, 3:] / vcount[:, None],
+        vox_seg,
+    )
+
+
+# A segment's voxel box larger than this (cells) sends the frame to the numpy path, whose keys
+# fall back to row codes: the kernels' linear cell key must fit in int64.
+MAX_VOXEL_CELLS = 1 << 62
+
+
+def _voxels_numba(masks, kept, step, depth, K, T_wc, rgb, palette, config):
+    """`_voxels_numpy`'s outputs from the numba kernels (``extraction_kernels``); None when a
+    segment's voxel box is too large for their cell keys."""
+    masks = np.ascontiguousarray(masks)
+    depth = np.ascontiguousarray(depth)
+    zmin = depth.dtype.type(config.min_depth_m) if depth.dtype.kind == "f" else config.min_depth_m
+    zmax = depth.dtype.type(config.max_depth_m) if depth.dtype.kind == "f" else config.max_depth_m
+    kept = kept.astype(np.int64)
+    area, usum, vsum, valid = extraction_kernels.sample_masks(masks, kept, step, depth, zmin, zmax)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centres = np.stack([usum / area, vsum / area], 1)
+    big = valid * step * step >= config.min_points
+    n_seg = len(kept)
+    take = np.flatnonzero(big)
+    colour = np.zeros((0, 0, 3), np.uint8) if rgb is None else np.ascontiguousarray(rgb, dtype=np.uint8)
+    points, colours, vseg, raw, psum, ok = extraction_kernels.voxel_segments(
+        masks, kept, take, step, depth, zmin, zmax, K, T_wc, colour, np.ascontiguousarray(palette[take]),
+        float(config.voxel_m or 0.0), float(MAX_VOXEL_CELLS),
+    )  # fmt: skip
+    if not ok:
+        return None
+    raw_counts = np.zeros(n_seg)
+    raw_counts[take] = raw
+    centroids = np.zeros((n_seg, 3))
+    centroids[take] = psum / np.maximum(raw, 1.0)[:, None]
+    return big, centres, centroids, raw_counts * step * step, points, colours, take[vseg]
+
+
 def extract_segments(
     masks: np.ndarray,
     labels: np.ndarray,
@@ -194,61 +285,18 @@ def extract_segments(
     kept = np.flatnonzero(keep)
     if len(kept) == 0:
         return []
-    masks = masks[kept]
-    step = config.pixel_stride
-    # one nonzero over the stacked masks: every (sampled) mask pixel, its instance and (u, v)
-    seg, v, u = np.nonzero(masks[:, ::step, ::step])
-    v, u = v * step, u * step
-    area = np.bincount(seg, minlength=len(kept)).astype(np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        centres = (
-            np.stack(
-                [
-                    np.bincount(seg, weights=u, minlength=len(kept)),
-                    np.bincount(seg, weights=v, minlength=len(kept)),
-                ],
-                1,
-            )
-            / area[:, None]
-        )
-    z_ok = np.isfinite(depth) & (depth >= config.min_depth_m) & (depth <= config.max_depth_m)
-    ok = z_ok[v, u]
-    seg, v, u = seg[ok], v[ok], u[ok]
-    counts = np.bincount(seg, minlength=len(kept)) * step * step
-    big = counts >= config.min_points
+    step = int(config.pixel_stride)
+    palette = LABEL_PALETTE[labels[kept] % len(LABEL_PALETTE)].astype(np.float64)
+    colour_rgb = rgb if rgb is not None and config.colour_mode == "rgb" else None
+    parts = None
+    if extraction_kernels.HAVE_NUMBA:
+        parts = _voxels_numba(masks, kept, step, depth, K, T_wc, colour_rgb, palette, config)
+    if parts is None:
+        parts = _voxels_numpy(masks[kept], step, depth, K, T_wc, colour_rgb, palette, config)
+    big, centres, centroids, raw_counts, out_points, out_colours, out_seg = parts
     if not big.any():
         return []
-    take = big[seg]
-    seg, v, u = seg[take], v[take], u[take]
-    z = depth[v, u].astype(np.float64)
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    points_c = np.stack([(u - cx) * (z / fx), (v - cy) * (z / fy), z], axis=1)
-    points_w = points_c @ T_wc[:3, :3].T + T_wc[:3, 3]
-    if rgb is not None and config.colour_mode == "rgb":
-        colours = np.asarray(rgb)[v, u].astype(np.float64)
-    else:
-        colours = LABEL_PALETTE[labels[kept][seg] % len(LABEL_PALETTE)].astype(np.float64)
     n_seg = len(kept)
-    raw_counts = np.bincount(seg, minlength=n_seg).astype(np.float64)
-    centroids = np.stack([np.bincount(seg, weights=points_w[:, a], minlength=n_seg) for a in range(3)], 1)
-    centroids /= np.maximum(raw_counts, 1.0)[:, None]
-    raw_counts *= step * step
-    if config.voxel_m:
-        keys = _voxel_keys(seg, points_w, float(config.voxel_m))
-        uniq, inverse, vcount = np.unique(keys, return_inverse=True, return_counts=True)
-        inverse = inverse.reshape(-1)
-        vox_seg = np.zeros(len(uniq), dtype=np.int64)
-        vox_seg[inverse] = seg
-        sums = np.stack(
-            [np.bincount(inverse, weights=c, minlength=len(uniq)) for c in (*points_w.T, *colours.T)], 1
-        )
-        out_points = sums[:, :3] / vcount[:, None]
-        out_colours = sums[:, 3:] / vcount[:, None]
-        out_seg = vox_seg
-    else:
-        out_points, out_colours, out_seg = points_w, colours, seg
-    order = np.argsort(out_seg, kind="stable")
-    out_points, out_colours, out_seg = out_points[order], out_colours[order], out_seg[order]
     offsets = offsets_from_counts(np.bincount(out_seg, minlength=n_seg))
     out_colours = np.clip(np.rint(out_colours), 0, 255).astype(np.uint8)
     segments = []

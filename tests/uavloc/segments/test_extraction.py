@@ -9,6 +9,7 @@ import pytest
 from datasets.segmap.rgbd import NYU_DEPTH_K, TUM_K, read_depth_png, read_nyu_depth
 from uavloc.errors import InputError
 from uavloc.geometry.rotations import so3_exp
+from uavloc.segments import extraction, extraction_kernels
 from uavloc.segments.extraction import (
     FEATURE_NAMES,
     ExtractionConfig,
@@ -20,6 +21,15 @@ from uavloc.segments.extraction import (
 from uavloc.segments.segmappy_io import read_segment_set
 
 CLASSES = ["Box", "Building", "Computer", "Table", "Chair", "People", "Other"]
+PATHS = ["numba", "numpy"] if extraction_kernels.HAVE_NUMBA else ["numpy"]
+
+
+@pytest.fixture(params=PATHS)
+def kernel_path(request, monkeypatch):
+    """Runs a test on the numba kernels and on the numpy path of `extract_segments`."""
+    if request.param == "numpy":
+        monkeypatch.setattr(extraction_kernels, "HAVE_NUMBA", False)
+    return request.param
 
 
 def _masks(h: int, w: int) -> np.ndarray:
@@ -64,7 +74,7 @@ def _sorted(points, colours):
 
 
 @pytest.mark.parametrize("frame", ["TUM", "NYU"])
-def test_real_frame_matches_independent_reference(shared_data, frame):
+def test_real_frame_matches_independent_reference(shared_data, frame, kernel_path):
     root = shared_data / "rgbd_frames"
     if frame == "TUM":
         depth, K = read_depth_png(root / "TUM_depth.png"), TUM_K
@@ -97,7 +107,7 @@ def test_real_frame_matches_independent_reference(shared_data, frame):
         assert len(np.unique(cells, axis=0)) == len(cells)
 
 
-def test_pixel_stride_back_projects_the_sampled_grid(shared_data):
+def test_pixel_stride_back_projects_the_sampled_grid(shared_data, kernel_path):
     """``pixel_stride=2`` equals the reference on the mask restricted to even rows and columns, and
     counts each sample for 4 raw points (the 900-point rule keeps its meaning)."""
     root = shared_data / "rgbd_frames"
@@ -121,6 +131,40 @@ def test_pixel_stride_back_projects_the_sampled_grid(shared_data):
         np.testing.assert_array_equal(got_c, want_c.astype(np.uint8))
     with pytest.raises(InputError, match="pixel_stride"):
         extract_segments(masks, [0, 2, 3, 6], None, depth, K, T_wc, rgb, ExtractionConfig(pixel_stride=0))
+
+
+@pytest.mark.skipif(not extraction_kernels.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize(
+    "stride, voxel, colour_mode", [(1, 0.05, "rgb"), (2, 0.05, "label"), (3, 0.0, "rgb")]
+)
+def test_numba_kernels_equal_the_numpy_path(shared_data, monkeypatch, stride, voxel, colour_mode):
+    """Same segments, the same voxels (to the camera-to-world product's rounding; the kernels keep
+    them in first-seen order), colours and counts; a voxel box over ``MAX_VOXEL_CELLS`` falls back
+    to the numpy path."""
+    root = shared_data / "rgbd_frames"
+    depth, K = read_depth_png(root / "TUM_depth.png"), TUM_K
+    rgb = cv2.cvtColor(cv2.imread(str(root / "TUM_color.png")), cv2.COLOR_BGR2RGB)
+    masks = _masks(*depth.shape)
+    cfg = ExtractionConfig(pixel_stride=stride, voxel_m=voxel, colour_mode=colour_mode, min_points=900)
+    args = (masks, [0, 2, 3, 6], [0.9, 0.4, 0.8, 0.7], depth, K, _pose(3), rgb, cfg, CLASSES)
+    fast = extract_segments(*args)
+    monkeypatch.setattr(extraction_kernels, "HAVE_NUMBA", False)
+    slow = extract_segments(*args)
+    monkeypatch.undo()
+    monkeypatch.setattr(extraction, "MAX_VOXEL_CELLS", 8)  # every box too large: the fallback
+    fallback = extract_segments(*args)
+    assert len(fast) == len(slow) == len(fallback) == 3  # the score-0.4 mask dropped
+    assert [s.instance for s in slow] == [0, 2, 3]
+    for a, b, c in zip(fast, slow, fallback):
+        assert a.instance == b.instance == c.instance and a.n_raw_points == b.n_raw_points
+        pa, ca = _sorted(a.points_world, a.colours)
+        pb, cb = _sorted(b.points_world, b.colours)
+        np.testing.assert_allclose(pa, pb, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(ca, cb)
+        np.testing.assert_allclose(a.centroid_world, b.centroid_world, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(a.centre_px, b.centre_px)
+        if voxel:  # the fallback took the numpy path: bit-equal to it
+            np.testing.assert_array_equal(c.points_world, b.points_world)
 
 
 def test_filters_score_people_and_small(shared_data):
