@@ -98,3 +98,24 @@ def test_threshold_below_the_graphs_is_refused(tmp_path):
         InstanceSegmenter(path, score_threshold=0.3)
     assert InstanceSegmenter(path, score_threshold=0.5).graph_score_threshold == 0.5
     assert InstanceSegmenter(path, score_threshold=None).score_threshold < 0
+
+
+def test_resize_outside_the_graph_gives_the_in_graph_detections(tiny_onnx, shared_data):
+    """A 640x480 real frame shrunk by OpenCV to the graph's 128x96 before the graph gives the
+    detections of the graph's own resize: boxes in the frame's pixels, masks at its size."""
+    path, _ = tiny_onnx
+    rgb = read_rgb(shared_data / "rgbd_frames" / "TUM_color.png")
+    outside, inside = (
+        InstanceSegmenter(path, score_threshold=None),
+        InstanceSegmenter(path, score_threshold=None, resize_outside=False),
+    )
+    assert outside.resize_outside and not inside.resize_outside
+    small, factor = outside._shrunk(rgb)
+    assert small.shape == (96, 128, 3) and np.allclose(factor, 5.0)
+    a, b = outside(rgb), inside(rgb)
+    assert len(a) == len(b) > 0 and a.masks.shape == b.masks.shape == (len(a), 480, 640)
+    order_a, order_b = np.lexsort(a.boxes.T), np.lexsort(b.boxes.T)
+    np.testing.assert_allclose(a.boxes[order_a], b.boxes[order_b], atol=5.0)  # one pixel of the graph's input
+    np.testing.assert_allclose(np.sort(a.scores), np.sort(b.scores), atol=2e-3)
+    agree = (a.masks[order_a] == b.masks[order_b]).mean()
+    assert agree > 0.99, agree
