@@ -15,8 +15,9 @@ Backbones (``backbone=``):
 Lite settings (input size, RPN proposals, box representation size, mask head width, detections
 per image) are constructor arguments, i.e. config keys. ``head_norm="batchnorm"`` puts trained
 BatchNorm in the FPN, the RPN conv and the mask head convs, as torchvision's ``_v2`` Mask R-CNN
-does: a from-scratch lite model trains better with it, and the exported graph folds it into the
-convs (no runtime cost). Nothing is downloaded: all builders get
+does (from-scratch detectors often train better with normalised heads; on MobileOne-S1 at
+benchmarks/maskrcnn_compare.py's budget it did not gain, so it is off by default); the exported
+graph folds it into the convs (no runtime cost). Nothing is downloaded: all builders get
 ``weights=None``; ``weights_path`` (a full state dict of this class or of a torchvision Mask
 R-CNN; non-matching shapes are skipped, as the thesis loads "only the same parts") and
 ``backbone_weights_path`` (the backbone body) load local files.

@@ -15,7 +15,8 @@ net:
   # dense ones on the stride-4 level cost about as much as a MobileOne-S1 encoder.
   separable_convs: false
   # none | batchnorm: trained BN in the FPN, RPN conv and mask head convs (torchvision's v2 heads); the
-  # exported graph folds it into the convs, so it costs nothing at run time.
+  # exported graph folds it into the convs, so it costs nothing at run time. No gain on S1 at the
+  # benchmark's budget (docs/maskrcnn_lite.md).
   head_norm: none
   trainable_backbone_layers: 6
   # Test-time short side / long-side cap; training picks one of min_size_train per image (random resize).

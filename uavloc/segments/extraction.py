@@ -226,9 +226,11 @@ def _voxels_numba(masks, kept, step, depth, K, T_wc, rgb, palette, config):
     """`_voxels_numpy`'s outputs from the numba kernels (``extraction_kernels``); None when a
     segment's voxel box is too large for their cell keys."""
     masks = np.ascontiguousarray(masks)
-    depth = np.ascontiguousarray(depth)
-    zmin = depth.dtype.type(config.min_depth_m) if depth.dtype.kind == "f" else config.min_depth_m
-    zmax = depth.dtype.type(config.max_depth_m) if depth.dtype.kind == "f" else config.max_depth_m
+    # float32 / float64 as given (the numpy path compares in the depth's own precision); others as float64
+    depth = np.ascontiguousarray(
+        depth, dtype=depth.dtype if depth.dtype in (np.float32, np.float64) else np.float64
+    )
+    zmin, zmax = depth.dtype.type(config.min_depth_m), depth.dtype.type(config.max_depth_m)
     kept = kept.astype(np.int64)
     area, usum, vsum, valid = extraction_kernels.sample_masks(masks, kept, step, depth, zmin, zmax)
     with np.errstate(invalid="ignore", divide="ignore"):
