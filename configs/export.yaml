@@ -31,5 +31,7 @@ export:
     score_thresh: null
     detections_per_img: null
     rpn_post_nms_top_n: null
+    # IoU of the RPN's NMS (trained: 0.7); lower keeps fewer near-duplicates among the top proposals
+    rpn_nms_thresh: null
     min_size: null
     max_size: null

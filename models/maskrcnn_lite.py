@@ -358,6 +358,7 @@ class MaskRCNNLite(nn.Module):
         rpn_post_nms_top_n: int | None = None,
         min_size: int | None = None,
         max_size: int | None = None,
+        rpn_nms_thresh: float | None = None,
     ) -> None:
         """Change the test-time settings (``python -m export ... export.inference.<name>=``): they
         hold no weights, so one checkpoint serves a graph for mAP evaluation (score_thresh 0.05) and
@@ -380,6 +381,11 @@ class MaskRCNNLite(nn.Module):
         if rpn_post_nms_top_n is not None:
             det.rpn._post_nms_top_n["testing"] = int(rpn_post_nms_top_n)
             self.preprocessing["rpn_post_nms_top_n"] = int(rpn_post_nms_top_n)
+        if rpn_nms_thresh is not None:  # lower: fewer near-duplicate proposals fill the top N
+            if not 0.0 < float(rpn_nms_thresh) <= 1.0:
+                raise ValueError(f"rpn_nms_thresh={rpn_nms_thresh}: must be in (0, 1]")
+            det.rpn.nms_thresh = float(rpn_nms_thresh)
+            self.preprocessing["rpn_nms_thresh"] = float(rpn_nms_thresh)
         if min_size is not None:
             det.transform.min_size = (int(min_size),)
             self.preprocessing["min_size"] = int(min_size)

@@ -222,9 +222,15 @@ def test_set_inference_bakes_test_time_settings_into_the_graph(tmp_path):
         zip(got_labels.tolist(), np.round(got_boxes, 3).tolist())
     )
     net.set_inference(
-        score_thresh=cut, detections_per_img=5, rpn_post_nms_top_n=12, min_size=80, max_size=100
+        score_thresh=cut,
+        detections_per_img=5,
+        rpn_post_nms_top_n=12,
+        min_size=80,
+        max_size=100,
+        rpn_nms_thresh=0.5,
     )
     assert net.detector.transform.min_size == (80,) and net.detector.transform.max_size == 100
+    assert net.detector.rpn.nms_thresh == 0.5
     assert net.detector.rpn.post_nms_top_n() == 12  # eval mode
     path, meta = export_onnx(net, tmp_path / "runtime.onnx")
     got = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"image": image})[2]
@@ -232,6 +238,7 @@ def test_set_inference_bakes_test_time_settings_into_the_graph(tmp_path):
     prep = read_metadata(path).preprocessing
     assert prep["score_thresh"] == pytest.approx(cut) and prep["detections_per_img"] == 5
     assert prep["rpn_post_nms_top_n"] == 12 and prep["min_size"] == 80 and prep["max_size"] == 100
-    for bad in ({"score_thresh": 1.0}, {"detections_per_img": 0}, {"min_size": -3}):
+    assert prep["rpn_nms_thresh"] == 0.5
+    for bad in ({"score_thresh": 1.0}, {"detections_per_img": 0}, {"min_size": -3}, {"rpn_nms_thresh": 0.0}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             net.set_inference(**bad)
