@@ -38,7 +38,7 @@ from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
 from uavloc.navigation.config import InitConfig, NavigationConfig  # noqa: E402
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
-from uavloc.navigation.maps import build_global_map, descriptor_rotation  # noqa: E402
+from uavloc.navigation.maps import DESCRIPTOR_FRAMES, build_global_map, descriptor_rotation  # noqa: E402
 from uavloc.navigation.pipeline import Navigator, run_navigation  # noqa: E402
 from uavloc.navigation.synthetic_scene import T_BC_FORWARD  # noqa: E402
 from uavloc.segments.eigen_features import eigen_features  # noqa: E402
@@ -125,6 +125,15 @@ def room_segments(args: argparse.Namespace):
     return mapping, testing, camera, front_s
 
 
+def flight_imu(t: np.ndarray, T_wc: np.ndarray):
+    """The 200 Hz synthetic IMU of a flight from its frames' times and reference camera poses
+    [n, 4, 4] (camera = body with the forward mount): (imu, truth, body poses T_wb at the frames)."""
+    T_wb = np.asarray(T_wc) @ invert(T_BC_FORWARD)
+    traj = Trajectory(np.asarray(t, dtype=np.float64), T_wb[:, :3, 3], matrix_to_quat(T_wb[:, :3, :3]))
+    imu, truth, _ = synthesize_imu(traj, rate_hz=200.0, seed=1)
+    return imu, truth, T_wb
+
+
 def describe(frames, kind, frame_kind: str = "world"):
     codes = np.random.default_rng(0).standard_normal((4096, 16))
     for f in frames:
@@ -159,7 +168,7 @@ def main() -> None:
         help="min_overlap 0 and lone_match_max_sigma_m inf (both checks off)",
     )
     ap.add_argument(
-        "--descriptor-frame", choices=("world", "camera"), default="world",
+        "--descriptor-frame", choices=DESCRIPTOR_FRAMES, default="world",
         help="orientation of the points SegMap sees (NavigationConfig.descriptor_frame)",
     )  # fmt: skip
     ap.add_argument("--refine-iterations", type=int, help="centroid fit iterations (default: the config's)")
@@ -169,11 +178,7 @@ def main() -> None:
     print(
         f"front end ({'Mask R-CNN' if args.maskrcnn else 'ground-truth'} masks + extraction): {1000 * front_s:.1f} ms/frame"
     )
-    T_wc = np.stack([f.T_wc for f in testing])
-    t = np.array([f.t for f in testing])
-    T_wb = T_wc @ invert(T_BC_FORWARD)
-    traj = Trajectory(t, T_wb[:, :3, 3], matrix_to_quat(T_wb[:, :3, :3]))
-    imu, truth, _ = synthesize_imu(traj, rate_hz=200.0, seed=1)
+    imu, truth, _ = flight_imu([f.t for f in testing], np.stack([f.T_wc for f in testing]))
     t_imu = imu.seconds()
     if args.write_euroc:  # same clock as the frames' timestamp_s (t0 = 0 ns)
         from uavloc.imu.euroc import GroundTruth, write_euroc_groundtruth, write_euroc_imu

@@ -25,8 +25,6 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import navigation_indoor as ni  # noqa: E402
 
 from benchmarks._common import machine, print_table  # noqa: E402
-from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
-from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
 from uavloc.navigation.config import NavigationConfig  # noqa: E402
 from uavloc.navigation.evaluation import trajectory_errors  # noqa: E402
 from uavloc.navigation.fusion import PoseMeasurement  # noqa: E402
@@ -47,11 +45,8 @@ def main() -> None:
     args = ap.parse_args()
     print(f"machine: {machine()}")
     mapping, testing, camera, _ = ni.room_segments(args)
-    t = np.array([f.t for f in testing])
-    T_wb = np.stack([f.T_wc for f in testing]) @ invert(T_BC_FORWARD)
+    imu, truth, T_wb = ni.flight_imu([f.t for f in testing], np.stack([f.T_wc for f in testing]))
     truth_at = {round(f.t, 6): T for f, T in zip(testing, T_wb)}
-    traj = Trajectory(t, T_wb[:, :3, 3], matrix_to_quat(T_wb[:, :3, :3]))
-    imu, truth, _ = synthesize_imu(traj, rate_hz=200.0, seed=1)
     t_imu = imu.seconds()
     for f in testing:
         f.T_wc = None  # the navigator must not see the poses

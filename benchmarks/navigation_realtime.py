@@ -33,9 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._common import machine, print_table  # noqa: E402
-from benchmarks.navigation_indoor import add_room_args, room_segments  # noqa: E402
-from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
-from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
+from benchmarks.navigation_indoor import add_room_args, flight_imu, room_segments  # noqa: E402
 from uavloc.navigation.config import NavigationConfig  # noqa: E402
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
@@ -94,9 +92,7 @@ def main() -> None:
         rgb, depth = load_rgbd(it, scale)
         captured.append(CapturedFrame(it.t, rgb, depth))
         T_wc.append(it.T_wc)
-    T_wb = np.stack(T_wc) @ invert(T_BC_FORWARD)
-    traj = Trajectory(np.array([f.t for f in captured]), T_wb[:, :3, 3], matrix_to_quat(T_wb[:, :3, :3]))
-    imu, truth, _ = synthesize_imu(traj, rate_hz=200.0, seed=1)
+    imu, truth, _ = flight_imu([f.t for f in captured], np.stack(T_wc))
     t_imu = imu.seconds()
     p_dr, q_dr = dead_reckoning(imu, t_imu, truth.p[0], truth.v[0], truth.q[0])
     dr = trajectory_errors(t_imu, p_dr, q_dr, truth)["position_rmse_m"]

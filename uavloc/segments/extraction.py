@@ -240,7 +240,7 @@ def _voxels_numba(masks, kept, step, depth, K, T_wc, rgb, palette, config):
     take = np.flatnonzero(big)
     colour = np.zeros((0, 0, 3), np.uint8) if rgb is None else np.ascontiguousarray(rgb, dtype=np.uint8)
     points, colours, vseg, raw, psum, ok = extraction_kernels.voxel_segments(
-        masks, kept, take, step, depth, zmin, zmax, K, T_wc, colour, np.ascontiguousarray(palette[take]),
+        masks, kept, take, valid[take], step, depth, zmin, zmax, K, T_wc, colour, np.ascontiguousarray(palette[take]),
         float(config.voxel_m or 0.0), float(MAX_VOXEL_CELLS),
     )  # fmt: skip
     if not ok:

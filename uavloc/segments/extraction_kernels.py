@@ -47,9 +47,12 @@ def _sample_masks(masks, kept, step, depth, zmin, zmax):
     return area, usum, vsum, valid
 
 
-def _voxel_segments(masks, kept, take, step, depth, zmin, zmax, K, T, rgb, palette, voxel_m, max_cells):
-    """Back-project the valid sampled pixels of the masks ``kept[take]`` into the world and average
-    them per (segment, voxel); segments in ``take`` order, voxels first-seen within each.
+def _voxel_segments(
+    masks, kept, take, counts, step, depth, zmin, zmax, K, T, rgb, palette, voxel_m, max_cells
+):
+    """Back-project the valid sampled pixels of the masks ``kept[take]`` (``counts`` of them each,
+    `sample_masks`' ``valid``) into the world and average them per (segment, voxel); segments in
+    ``take`` order, voxels first-seen within each.
 
     Returns voxel points [m, 3], colour sums' means [m, 3] (float), the voxel's segment (index into
     ``take``) [m], per-segment raw point counts and world-coordinate sums; ``ok`` False when a
@@ -58,17 +61,8 @@ def _voxel_segments(masks, kept, take, step, depth, zmin, zmax, K, T, rgb, palet
     h, w = depth.shape
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     n = take.shape[0]
-    # upper bound of the points of every taken segment: its sampled mask pixels
     total = 0
-    counts = np.zeros(n, np.int64)
-    for j in range(n):
-        k = kept[take[j]]
-        for v in range(0, h, step):
-            for u in range(0, w, step):
-                if masks[k, v, u]:
-                    z = depth[v, u]
-                    if np.isfinite(z) and z >= zmin and z <= zmax:
-                        counts[j] += 1
+    for j in range(n):  # at most one voxel per point
         total += counts[j]
     out_p = np.empty((total, 3))
     out_c = np.empty((total, 3))
