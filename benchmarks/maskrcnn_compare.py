@@ -164,21 +164,20 @@ def stage_train(a) -> None:
         print(f"{backbone}: done, test segm mAP {metrics['metrics'].get('test/segm_mAP')}")
 
 
-def _onnx_map(onnx_path: Path, a) -> dict[str, float]:
-    """segm/bbox mAP of the ONNX model (the runtime segmenter) on the test split of the data."""
+def onnx_map(onnx_path: Path, data: str | Path) -> dict[str, float]:
+    """segm/bbox mAP of the ONNX model (the runtime segmenter) on the test split of ``data``."""
     from datasets.instseg.coco_eval import coco_map, predictions_to_coco
     from datasets.instseg.datamodule import InstanceSegDataModule
+    from uavloc.instseg.rgbd_io import read_rgb
     from uavloc.instseg.segmenter import InstanceSegmenter
 
-    dm = InstanceSegDataModule(annotations=f"{a.data}/annotations.json", split="test", num_workers=0)
+    dm = InstanceSegDataModule(annotations=f"{data}/annotations.json", split="test", num_workers=0)
     dm.setup()
     coco, indices = dm.coco("test"), dm._split["test"]
     seg = InstanceSegmenter(onnx_path, score_threshold=None)
     results, images = [], []
     for i in indices:
         rec = coco.images[int(i)]
-        from uavloc.instseg.rgbd_io import read_rgb
-
         det = seg(read_rgb(rec.path))
         results += predictions_to_coco(rec.image_id, det.boxes, det.labels + 1, det.scores, det.masks,
                                        coco.category_ids)  # fmt: skip
@@ -264,7 +263,7 @@ def stage_report(a) -> None:
                f"paths.log_dir={a.logs}", f"ckpt_path={ckpt}", f"export.path={onnx_path}",
                *_data_args(a), *_model_args(a, backbone)]  # fmt: skip
         _run(cmd, Path(a.logs) / f"export_{backbone}.log")
-        onnx_metrics = _onnx_map(onnx_path, a)
+        onnx_metrics = onnx_map(onnx_path, a.data)
         if a.latency:
             paths[backbone] = _export_640(task, a, backbone)
         m = bench["metrics"]

@@ -28,15 +28,24 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._common import machine  # noqa: E402
 
 
+def graph_input(path: Path, image: np.ndarray, shrink: bool) -> np.ndarray:
+    """The [1, 3, H, W] float input the runtime gives the graph: shrunk to its test size first when
+    ``shrink`` (as `InstanceSegmenter` does by default), else the whole frame."""
+    from uavloc.instseg.segmenter import InstanceSegmenter
+
+    small, _ = InstanceSegmenter(path, resize_outside=shrink)._shrunk(image)
+    return np.ascontiguousarray(small.transpose(2, 0, 1)[None])
+
+
 def profile(
-    path: Path, image: np.ndarray, runs: int, threads: int, depth: int
+    path: Path, image: np.ndarray, runs: int, threads: int, depth: int, shrink: bool = True
 ) -> tuple[dict[str, float], int]:
     """Per-group kernel ms per run, and the graph's detection count on the image."""
     import onnxruntime as ort
 
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads
-    x = (image.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
+    x = graph_input(path, image, shrink)
     with tempfile.TemporaryDirectory() as tmp:
         options.enable_profiling = True
         options.profile_file_prefix = os.path.join(tmp, "prof")
@@ -69,14 +78,19 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--depth", type=int, default=2, help="module path components per group")
     p.add_argument("--top", type=int, default=14)
+    p.add_argument(
+        "--in-graph-resize",
+        action="store_true",
+        help="feed the whole frame (the graph resizes inside) instead of the runtime's shrunk image",
+    )
     a = p.parse_args()
     from uavloc.instseg.rgbd_io import read_rgb
 
     image = read_rgb(a.image)
     print(f"onnxruntime kernel time per run, {a.image.name} {image.shape[1]}x{image.shape[0]}, "
-          f"{a.threads} thread(s); {machine()}")  # fmt: skip
+          f"{a.threads} thread(s), {'in-graph resize' if a.in_graph_resize else 'shrunk by the runtime'}; {machine()}")  # fmt: skip
     for path in a.models:
-        groups, n_det = profile(path, image, a.runs, a.threads, a.depth)
+        groups, n_det = profile(path, image, a.runs, a.threads, a.depth, shrink=not a.in_graph_resize)
         total = sum(groups.values())
         print(f"\n{path.name}: {total:.1f} ms of kernels, {n_det} detections out of the graph")
         for key, ms in list(groups.items())[: a.top]:

@@ -85,6 +85,7 @@ def _load_cache(path: str | None, key: dict):
 
 def _save_cache(path: str, key: dict, payload) -> None:
     tmp = Path(f"{path}.tmp")
+    tmp.parent.mkdir(parents=True, exist_ok=True)
     with open(tmp, "wb") as handle:
         pickle.dump((key, payload), handle, protocol=pickle.HIGHEST_PROTOCOL)
     tmp.replace(path)

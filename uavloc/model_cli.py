@@ -14,12 +14,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", action="store_true", help="print the metadata as JSON")
     parser.set_defaults(func=run)
 
-    q = sub.add_parser("quantize", help="write an int8 copy of a PiLoT extractor for faster CPU inference")
+    q = sub.add_parser("quantize", help="write an int8 copy of a model for faster CPU inference")
     q.add_argument("--model", required=True, help="float .onnx written by `python -m export`")
     q.add_argument("--out", required=True, help="where to write the int8 .onnx")
     q.add_argument(
-        "--calibration", nargs="+", required=True,
-        help="sequence folders, image folders or images like the ones you will fly",
+        "--calibration", nargs="+",
+        help="PiLoT: sequence folders, image folders or images like the ones you will fly",
+    )  # fmt: skip
+    q.add_argument(
+        "--dynamic", action="store_true",
+        help="int8 MatMul/Gemm weights only, no calibration: Mask R-CNN-lite, SegMap, LandNet",
     )  # fmt: skip
     q.add_argument("--width", type=int, default=256, help="working width to calibrate at (px)")
     q.add_argument("--count", type=int, default=32, help="calibration frames (spread over the sources)")
@@ -48,8 +52,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def quantize(args: argparse.Namespace) -> int:
-    from uavloc.quantize import calibration_images, quantize_model
+    from uavloc.errors import InputError
+    from uavloc.quantize import calibration_images, quantize_dynamic_model, quantize_model
 
+    if args.dynamic:
+        info = quantize_dynamic_model(args.model, args.out)
+        print(f"wrote {args.out} ({info['scheme']}: {info['quantized_nodes']} nodes)")
+        return 0
+    if not args.calibration:
+        raise InputError("quantize: pass --calibration <frames> (PiLoT, static int8) or --dynamic")
     images = calibration_images(args.calibration, args.width, count=args.count)
     scores = quantize_model(args.model, args.out, images, min_cosine=args.min_cosine)
     print(

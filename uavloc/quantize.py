@@ -1,10 +1,15 @@
-"""Post-training int8 quantisation of an exported PiLoT extractor for CPU inference (onnxruntime).
+"""Post-training int8 quantisation of exported models for CPU inference (onnxruntime).
 
-Static QDQ quantisation (per-channel int8 weights, uint8 activations calibrated on the user's own
-frames) runs the extractor 2-2.4x faster on a CPU with AVX-512 VNNI (benchmarks/extractor_speed.py)
-at a feature cosine of about 0.99 to the float model. onnxruntime's quantiser does the graph work;
-this module picks calibration frames, keeps the uavloc metadata, records what was done, checks the
-result against the float model and writes atomically.
+- ``quantize_model``, PiLoT extractors: static QDQ quantisation (per-channel int8 weights, uint8
+  activations calibrated on the user's own frames) runs the extractor 2-2.4x faster on a CPU with
+  AVX-512 VNNI (benchmarks/extractor_speed.py) at a feature cosine of about 0.99 to the float model.
+- ``quantize_dynamic_model``, any family with MatMul/Gemm layers (Mask R-CNN-lite's box head,
+  SegMap's dense layers, LandNet's transformer): per-channel int8 weights, activations quantized
+  per call from their own range, so no calibration frames. Convolutions stay float: static int8
+  convs in the Mask R-CNN-lite graph moved nearly every box (docs/maskrcnn_lite.md, "int8").
+
+onnxruntime's quantiser does the graph work; this module picks calibration frames, keeps the
+uavloc metadata, records what was done, checks the result and writes atomically.
 """
 
 from __future__ import annotations
@@ -21,6 +26,8 @@ from uavloc.localization.extractor import network_input
 from uavloc.model import read_metadata, update_preprocessing
 
 QUANTIZABLE_FAMILIES = ("pilot",)
+DYNAMIC_OPS = ("MatMul", "Gemm")
+_DYNAMIC_INT8_OPS = ("MatMulInteger", "DynamicQuantizeMatMul")
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 
@@ -143,6 +150,63 @@ def quantize_model(
                       "agreement": {k: round(v, 4) for k, v in scores.items()}})  # fmt: skip
         os.replace(raw, out)
     return scores
+
+
+def quantize_dynamic_model(model: str | os.PathLike, out: str | os.PathLike) -> dict:
+    """Write a copy of ``model`` with int8 MatMul/Gemm weights to ``out``; returns what was recorded
+    in its ``preprocessing.quantization``. Refuses (writing nothing) a quantised model and a graph
+    without MatMul/Gemm, where it would change nothing."""
+    import onnx
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    model, out = Path(model), Path(out)
+    meta = read_metadata(model)
+    if meta.preprocessing.get("quantization"):
+        raise InputError(
+            f"{model}: already quantised ({meta.preprocessing['quantization']}); pass the float model"
+        )
+    proto = onnx.load(str(model))
+    candidates = _count_ops(proto.graph, DYNAMIC_OPS)
+    if candidates == 0:
+        raise ModelFileError(
+            f"{model}: a '{meta.family}' graph without MatMul/Gemm layers; dynamic int8 would change "
+            "nothing"
+            + (
+                ", use the calibrated static quantisation (no --dynamic)"
+                if meta.family in QUANTIZABLE_FAMILIES
+                else "; fly the float model"
+            )  # fmt: skip
+        )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=".quantize-") as tmp:
+        raw = Path(tmp) / "int8.onnx"
+        quantize_dynamic(
+            proto,
+            raw,
+            op_types_to_quantize=list(DYNAMIC_OPS),
+            per_channel=True,
+            weight_type=QuantType.QInt8,
+            extra_options={"EnableSubgraph": True},
+        )
+        done = _count_ops(onnx.load(str(raw)).graph, _DYNAMIC_INT8_OPS)
+        info = {"scheme": "int8 dynamic, per-channel MatMul/Gemm weights", "quantized_nodes": done,
+                "float_nodes": candidates - done}  # fmt: skip
+        _record(raw, info)
+        os.replace(raw, out)
+    return info
+
+
+def _count_ops(graph, op_types: Sequence[str]) -> int:
+    """Nodes of ``op_types`` in ``graph`` and its subgraphs (If / Loop branches)."""
+    import onnx
+
+    n = 0
+    for node in graph.node:
+        n += node.op_type in op_types
+        for attr in node.attribute:
+            if attr.type == onnx.AttributeProto.GRAPH:
+                n += _count_ops(attr.g, op_types)
+    return n
 
 
 def _record(path: Path, info: dict) -> None:

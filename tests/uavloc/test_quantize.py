@@ -92,3 +92,80 @@ def test_cli_quantizes_and_reports(pilot_onnx, aerial_folder, tmp_path, capsys):
     assert main(["quantize", "--model", str(pilot_onnx), "--out", str(tmp_path / "x.onnx"),
                  "--calibration", str(tmp_path / "none")]) == 2  # fmt: skip
     assert "no such calibration image" in capsys.readouterr().err
+
+
+def _gemm_model(path: Path, weight: np.ndarray, family: str = "segmap") -> Path:
+    """A one-Gemm graph with uavloc metadata: the independent reference is numpy's matmul."""
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    from uavloc.model_metadata import ModelMetadata
+
+    x = helper.make_tensor_value_info("x", TensorProto.FLOAT, ["batch", weight.shape[0]])
+    y = helper.make_tensor_value_info("y", TensorProto.FLOAT, ["batch", weight.shape[1]])
+    graph = helper.make_graph(
+        [helper.make_node("Gemm", ["x", "w"], ["y"])], "g", [x], [y],
+        initializer=[numpy_helper.from_array(weight.astype(np.float32), "w")],
+    )  # fmt: skip
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)])
+    onnx.helper.set_model_props(model, ModelMetadata(family=family, inputs=[], outputs=[]).to_props())
+    onnx.save(model, str(path))
+    return path
+
+
+def test_dynamic_int8_matches_a_float64_matmul(tmp_path):
+    import onnxruntime as ort
+
+    from uavloc.quantize import quantize_dynamic_model
+
+    rng = np.random.default_rng(0)
+    w = rng.normal(size=(64, 32)) * rng.uniform(0.1, 3.0, size=32)  # per-column scales differ
+    model = _gemm_model(tmp_path / "gemm.onnx", w)
+    info = quantize_dynamic_model(model, tmp_path / "gemm_int8.onnx")
+    assert info["quantized_nodes"] == 1 and info["float_nodes"] == 0
+    meta = read_metadata(tmp_path / "gemm_int8.onnx")
+    assert meta.family == "segmap" and meta.preprocessing["quantization"] == info
+    x = rng.normal(size=(16, 64)).astype(np.float32)
+    got = ort.InferenceSession(str(tmp_path / "gemm_int8.onnx"), providers=["CPUExecutionProvider"]).run(
+        None, {"x": x}
+    )[0]
+    want = x.astype(np.float64) @ w
+    # int8 weights per column and int8 activations per call: about 1% of each column's range
+    assert np.abs(got - want).max(axis=0).max() < 0.03 * np.abs(want).max()
+    assert np.abs(got - want).mean() > 1e-6  # it is quantised, not the float graph copied
+    with pytest.raises(InputError, match="already quantised"):
+        quantize_dynamic_model(tmp_path / "gemm_int8.onnx", tmp_path / "twice.onnx")
+
+
+def test_dynamic_int8_segmap_descriptors_agree(tmp_path):
+    import torch
+
+    from export.onnx_export import export_onnx
+    from models.segmap import SegMapNet
+    from tests.conftest import TINY_SEGMAP_NET
+    from uavloc.model import load
+    from uavloc.quantize import quantize_dynamic_model
+
+    torch.manual_seed(0)
+    net = SegMapNet(**TINY_SEGMAP_NET)
+    path, _ = export_onnx(net, tmp_path / "segmap.onnx")
+    quantize_dynamic_model(path, tmp_path / "segmap_int8.onnx")
+    voxels, scales = (t.numpy() for t in net.random_export_inputs(8, torch.Generator().manual_seed(1)))
+    a = load(path, family="segmap").run(voxels=voxels, scales=scales)["descriptor"]
+    b = load(tmp_path / "segmap_int8.onnx", family="segmap").run(voxels=voxels, scales=scales)["descriptor"]
+    cosine = np.sum(a * b, axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    assert cosine.min() > 0.99 and not np.allclose(a, b, atol=1e-7)
+
+
+def test_dynamic_int8_refuses_a_conv_only_graph(pilot_onnx, tmp_path, capsys):
+    from uavloc.cli import main
+    from uavloc.quantize import quantize_dynamic_model
+
+    with pytest.raises(ModelFileError, match="without MatMul/Gemm.*calibrated static"):
+        quantize_dynamic_model(pilot_onnx, tmp_path / "out" / "q.onnx")
+    assert not list((tmp_path / "out").glob("*"))
+    gemm = _gemm_model(tmp_path / "g.onnx", np.eye(8))
+    assert main(["quantize", "--dynamic", "--model", str(gemm), "--out", str(tmp_path / "g8.onnx")]) == 0
+    assert "1 nodes" in capsys.readouterr().out and (tmp_path / "g8.onnx").is_file()
+    assert main(["quantize", "--model", str(gemm), "--out", str(tmp_path / "x.onnx")]) == 2
+    assert "--calibration" in capsys.readouterr().err

@@ -119,3 +119,21 @@ def test_resize_outside_the_graph_gives_the_in_graph_detections(tiny_onnx, share
     np.testing.assert_allclose(np.sort(a.scores), np.sort(b.scores), atol=2e-3)
     agree = (a.masks[order_a] == b.masks[order_b]).mean()
     assert agree > 0.99, agree
+
+
+def test_dynamic_int8_graph_keeps_the_detections(tiny_onnx, shared_data, tmp_path):
+    """The box head with int8 weights (uavloc quantize --dynamic) gives the float graph's detections
+    on the real TUM frame, within int8 error."""
+    from uavloc.quantize import quantize_dynamic_model
+
+    path, _ = tiny_onnx
+    info = quantize_dynamic_model(path, tmp_path / "maskrcnn_int8.onnx")
+    assert info["quantized_nodes"] >= 2  # the box head's fc6/fc7 at least
+    rgb = read_rgb(shared_data / "rgbd_frames" / "TUM_color.png")
+    a = InstanceSegmenter(path, score_threshold=None)(rgb)
+    b = InstanceSegmenter(tmp_path / "maskrcnn_int8.onnx", score_threshold=None)(rgb)
+    top_a, top_b = a.scores >= np.median(a.scores), b.scores >= np.median(a.scores)  # near-ties swap
+    assert abs(int(top_a.sum()) - int(top_b.sum())) <= max(2, top_a.sum() // 10)
+    close = np.abs(a.boxes[top_a][:, None] - b.boxes[None]).max(axis=2) <= 5.0  # a pixel of the 128x96 input
+    same = a.labels[top_a][:, None] == b.labels[None]
+    assert np.any(close & same, axis=1).mean() >= 0.9
