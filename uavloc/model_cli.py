@@ -23,7 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     q.add_argument(
         "--dynamic", action="store_true",
-        help="int8 MatMul/Gemm weights only, no calibration: Mask R-CNN-lite, SegMap, LandNet",
+        help="Mask R-CNN-lite: int8 MatMul/Gemm (box head) weights, no calibration",
     )  # fmt: skip
     q.add_argument("--width", type=int, default=256, help="working width to calibrate at (px)")
     q.add_argument("--count", type=int, default=32, help="calibration frames (spread over the sources)")

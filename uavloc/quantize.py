@@ -3,10 +3,12 @@
 - ``quantize_model``, PiLoT extractors: static QDQ quantisation (per-channel int8 weights, uint8
   activations calibrated on the user's own frames) runs the extractor 2-2.4x faster on a CPU with
   AVX-512 VNNI (benchmarks/extractor_speed.py) at a feature cosine of about 0.99 to the float model.
-- ``quantize_dynamic_model``, any family with MatMul/Gemm layers (Mask R-CNN-lite's box head,
-  SegMap's dense layers, LandNet's transformer): per-channel int8 weights, activations quantized
-  per call from their own range, so no calibration frames. Convolutions stay float: static int8
-  convs in the Mask R-CNN-lite graph moved nearly every box (docs/maskrcnn_lite.md, "int8").
+- ``quantize_dynamic_model``, Mask R-CNN-lite: per-channel int8 weights of the MatMul/Gemm layers
+  (the box head), activations quantized per call from their own range, so no calibration frames.
+  Convolutions stay float: static int8 convs in the Mask R-CNN-lite graph moved nearly every box
+  (docs/maskrcnn_lite.md, "int8"). Only for graphs of batch 1: the activation range is taken over
+  the whole batch, so in a batched model (SegMap, LandNet) one sample's output would depend on the
+  others in its batch, and map and query descriptors would stop being comparable.
 
 onnxruntime's quantiser does the graph work; this module picks calibration frames, keeps the
 uavloc metadata, records what was done, checks the result and writes atomically.
@@ -26,6 +28,7 @@ from uavloc.localization.extractor import network_input
 from uavloc.model import read_metadata, update_preprocessing
 
 QUANTIZABLE_FAMILIES = ("pilot",)
+DYNAMIC_FAMILIES = ("maskrcnn",)  # batch 1 graphs: see the module docstring
 DYNAMIC_OPS = ("MatMul", "Gemm")
 _DYNAMIC_INT8_OPS = ("MatMulInteger", "DynamicQuantizeMatMul")
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -154,8 +157,8 @@ def quantize_model(
 
 def quantize_dynamic_model(model: str | os.PathLike, out: str | os.PathLike) -> dict:
     """Write a copy of ``model`` with int8 MatMul/Gemm weights to ``out``; returns what was recorded
-    in its ``preprocessing.quantization``. Refuses (writing nothing) a quantised model and a graph
-    without MatMul/Gemm, where it would change nothing."""
+    in its ``preprocessing.quantization``. Refuses (writing nothing) a quantised model, a family
+    outside ``DYNAMIC_FAMILIES`` and a graph without MatMul/Gemm, where it would change nothing."""
     import onnx
     from onnxruntime.quantization import QuantType, quantize_dynamic
 
@@ -164,6 +167,13 @@ def quantize_dynamic_model(model: str | os.PathLike, out: str | os.PathLike) -> 
     if meta.preprocessing.get("quantization"):
         raise InputError(
             f"{model}: already quantised ({meta.preprocessing['quantization']}); pass the float model"
+        )
+    if meta.family not in DYNAMIC_FAMILIES:
+        hint = "use the calibrated static quantisation (no --dynamic)" if meta.family in QUANTIZABLE_FAMILIES \
+            else "fly the float model"  # fmt: skip
+        raise ModelFileError(
+            f"{model}: a '{meta.family}' model; dynamic int8 is for {list(DYNAMIC_FAMILIES)} (batch-1 graphs: "
+            f"in a batch, one sample's output would depend on the others'); {hint}"
         )
     proto = onnx.load(str(model))
     candidates = _count_ops(proto.graph, DYNAMIC_OPS)

@@ -94,7 +94,7 @@ def test_cli_quantizes_and_reports(pilot_onnx, aerial_folder, tmp_path, capsys):
     assert "no such calibration image" in capsys.readouterr().err
 
 
-def _gemm_model(path: Path, weight: np.ndarray, family: str = "segmap") -> Path:
+def _gemm_model(path: Path, weight: np.ndarray, family: str = "maskrcnn") -> Path:
     """A one-Gemm graph with uavloc metadata: the independent reference is numpy's matmul."""
     import onnx
     from onnx import TensorProto, helper, numpy_helper
@@ -124,7 +124,7 @@ def test_dynamic_int8_matches_a_float64_matmul(tmp_path):
     info = quantize_dynamic_model(model, tmp_path / "gemm_int8.onnx")
     assert info["quantized_nodes"] == 1 and info["float_nodes"] == 0
     meta = read_metadata(tmp_path / "gemm_int8.onnx")
-    assert meta.family == "segmap" and meta.preprocessing["quantization"] == info
+    assert meta.family == "maskrcnn" and meta.preprocessing["quantization"] == info
     x = rng.normal(size=(16, 64)).astype(np.float32)
     got = ort.InferenceSession(str(tmp_path / "gemm_int8.onnx"), providers=["CPUExecutionProvider"]).run(
         None, {"x": x}
@@ -137,32 +137,26 @@ def test_dynamic_int8_matches_a_float64_matmul(tmp_path):
         quantize_dynamic_model(tmp_path / "gemm_int8.onnx", tmp_path / "twice.onnx")
 
 
-def test_dynamic_int8_segmap_descriptors_agree(tmp_path):
-    import torch
+def test_dynamic_int8_refusals_write_nothing(pilot_onnx, tmp_path, capsys):
+    import onnx
 
-    from export.onnx_export import export_onnx
-    from models.segmap import SegMapNet
-    from tests.conftest import TINY_SEGMAP_NET
-    from uavloc.model import load
-    from uavloc.quantize import quantize_dynamic_model
-
-    torch.manual_seed(0)
-    net = SegMapNet(**TINY_SEGMAP_NET)
-    path, _ = export_onnx(net, tmp_path / "segmap.onnx")
-    quantize_dynamic_model(path, tmp_path / "segmap_int8.onnx")
-    voxels, scales = (t.numpy() for t in net.random_export_inputs(8, torch.Generator().manual_seed(1)))
-    a = load(path, family="segmap").run(voxels=voxels, scales=scales)["descriptor"]
-    b = load(tmp_path / "segmap_int8.onnx", family="segmap").run(voxels=voxels, scales=scales)["descriptor"]
-    cosine = np.sum(a * b, axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
-    assert cosine.min() > 0.99 and not np.allclose(a, b, atol=1e-7)
-
-
-def test_dynamic_int8_refuses_a_conv_only_graph(pilot_onnx, tmp_path, capsys):
     from uavloc.cli import main
     from uavloc.quantize import quantize_dynamic_model
 
-    with pytest.raises(ModelFileError, match="without MatMul/Gemm.*calibrated static"):
+    with pytest.raises(ModelFileError, match="a 'pilot' model.*calibrated static"):
         quantize_dynamic_model(pilot_onnx, tmp_path / "out" / "q.onnx")
+    # batched families: a sample's int8 activations would be scaled by its batch mates
+    with pytest.raises(ModelFileError, match="a 'segmap' model.*depend on the others"):
+        quantize_dynamic_model(
+            _gemm_model(tmp_path / "s.onnx", np.eye(4), "segmap"), tmp_path / "out" / "q.onnx"
+        )
+    relu = onnx.load(str(_other_family_model(tmp_path / "relu.onnx")))
+    onnx.helper.set_model_props(
+        relu, {**{p.key: p.value for p in relu.metadata_props}, "uavloc.family": "maskrcnn"}
+    )
+    onnx.save(relu, str(tmp_path / "relu.onnx"))
+    with pytest.raises(ModelFileError, match="without MatMul/Gemm"):
+        quantize_dynamic_model(tmp_path / "relu.onnx", tmp_path / "out" / "q.onnx")
     assert not list((tmp_path / "out").glob("*"))
     gemm = _gemm_model(tmp_path / "g.onnx", np.eye(8))
     assert main(["quantize", "--dynamic", "--model", str(gemm), "--out", str(tmp_path / "g8.onnx")]) == 0
