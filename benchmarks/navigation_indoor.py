@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import pickle
 import sys
 import time
@@ -99,6 +100,24 @@ def add_room_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--room-seed", type=int, default=0)
     ap.add_argument("--maskrcnn", help="maskrcnn .onnx (default: ground-truth masks)")
     ap.add_argument("--cache", help="pickle of the front end's segments (written once, then reused)")
+    ap.add_argument(
+        "--nav-set", action="append", default=[], metavar="KEY=VALUE",
+        help="a top-level NavigationConfig field for every run, VALUE as JSON (e.g. full_state_min_matches=1)",
+    )  # fmt: skip
+
+
+def nav_overrides(args: argparse.Namespace) -> dict:
+    """``--nav-set`` as NavigationConfig keyword arguments."""
+    out = {}
+    for item in args.nav_set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--nav-set {item!r}: expected KEY=VALUE")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
 
 
 def room_segments(args: argparse.Namespace):
@@ -222,7 +241,9 @@ def main() -> None:
                 cfg_nav = dataclasses.replace(cfg_nav, min_overlap=0.0, lone_match_max_sigma_m=float("inf"))
             if args.refine_iterations:
                 cfg_nav = dataclasses.replace(cfg_nav, refine_iterations=args.refine_iterations)
-            cfg_nav = dataclasses.replace(cfg_nav, descriptor_frame=args.descriptor_frame)
+            cfg_nav = dataclasses.replace(
+                cfg_nav, descriptor_frame=args.descriptor_frame, **nav_overrides(args)
+            )
             if online:
                 for f in testing:
                     f.descriptors = None

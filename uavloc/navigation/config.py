@@ -66,6 +66,10 @@ class NavigationConfig:
     # once the predicted position sigma exceeds this, the widened gates would accept a wrong one, so
     # it is skipped (benchmarks/navigation_indoor.py: the stride-8 segmenter's eigen row, 2.95 -> 0.80 m).
     lone_match_max_sigma_m: float = 2.0
+    # A centroid update from fewer matched segments than this corrects position and velocity only
+    # (a Schmidt "consider" update: attitude and biases keep their estimates and covariance); 1 = every
+    # update corrects the full state. Three unseen-room flights: docs/navigation.md, "Lone matches".
+    full_state_min_matches: int = 3
     # 2D point of PnP: "projected_centroid" (the observed centroid, consistent with the refined 3D
     # point) or "mask_centre" (the thesis: mask centre against the map centroid)
     pnp_image_point: str = "projected_centroid"
@@ -83,6 +87,10 @@ class NavigationConfig:
             )
         if self.centroid_refinement not in ("nn", "none"):
             raise ConfigError(f"centroid_refinement={self.centroid_refinement!r}: choose 'nn' or 'none'")
+        if int(self.full_state_min_matches) != self.full_state_min_matches or self.full_state_min_matches < 1:
+            raise ConfigError(
+                f"full_state_min_matches={self.full_state_min_matches}: an integer >= 1 (1: every update corrects all)"
+            )
         if not 0.0 <= self.min_overlap <= 1.0:
             raise ConfigError(f"min_overlap={self.min_overlap}: a fraction in [0, 1] (0 disables the check)")
         if self.pnp_image_point not in ("projected_centroid", "mask_centre"):

@@ -40,10 +40,13 @@ __all__ = [
     "TH_IDX",
     "BA_IDX",
     "BG_IDX",
+    "POSITION_VELOCITY",
 ]
 
 P_IDX, V_IDX, TH_IDX, BA_IDX, BG_IDX = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
 N_ERR = 15
+POSITION_VELOCITY = np.zeros(N_ERR, dtype=bool)  # an update mask: position and velocity only
+POSITION_VELOCITY[0:6] = True
 
 
 @dataclass(frozen=True)
@@ -217,9 +220,19 @@ class ErrorStateEKF:
         return self._gates[dof]
 
     def update(
-        self, residual: np.ndarray, H: np.ndarray, R_meas: np.ndarray, kind: str = "generic"
+        self,
+        residual: np.ndarray,
+        H: np.ndarray,
+        R_meas: np.ndarray,
+        kind: str = "generic",
+        states: np.ndarray | None = None,
     ) -> UpdateResult:
-        """Gate, update, inject and reset for ``residual = z - h(x)`` and ``H = dh/d(dx)`` (``z ~ h(x) + H dx``)."""
+        """Gate, update, inject and reset for ``residual = z - h(x)`` and ``H = dh/d(dx)`` (``z ~ h(x) + H dx``).
+
+        ``states``: boolean mask [15] of the error-state components this update may correct (None:
+        all). The others are "considered" (Schmidt-Kalman): their rows of the gain are zeroed, so
+        their estimates stay, and the Joseph form keeps the covariance right for that gain.
+        """
         s = self._require()
         y = np.asarray(residual, dtype=np.float64).ravel()
         H = np.asarray(H, dtype=np.float64).reshape(len(y), N_ERR)
@@ -238,6 +251,9 @@ class ErrorStateEKF:
         if not np.isfinite(d2) or d2 > gate:
             return UpdateResult(kind, False, d2, gate, len(y), y)
         K = cho_solve(cf, PHt.T).T  # P H^T S^-1
+        if states is not None:
+            mask = np.asarray(states, dtype=bool).reshape(N_ERR)
+            K[~mask] = 0.0
         dx = K @ y
         A = np.eye(N_ERR) - K @ H
         P = A @ s.P @ A.T + K @ R_meas @ K.T  # Joseph form: stays SPD with rounding
@@ -282,13 +298,18 @@ class ErrorStateEKF:
         return self.update(y, H, _cov(cov, 3), kind)
 
     def update_points(
-        self, points_w: np.ndarray, lever_b: np.ndarray, sigma_m: float | np.ndarray, kind: str = "landmarks"
+        self,
+        points_w: np.ndarray,
+        lever_b: np.ndarray,
+        sigma_m: float | np.ndarray,
+        kind: str = "landmarks",
+        states: np.ndarray | None = None,
     ) -> UpdateResult:
         """Known world points seen at body-frame offsets: ``z_i = p + R l_i`` stacked (3M residual).
 
         The centroid measurement of the thesis: a matched map segment's world centroid ``points_w[i]``
         and the same segment's centroid measured from the depth, in the body frame, ``lever_b[i]``.
-        Unlike ``p = c_w - R l`` it keeps the attitude coupling in ``H``.
+        Unlike ``p = c_w - R l`` it keeps the attitude coupling in ``H``. ``states``: as in `update`.
         """
         s = self._require()
         c = np.asarray(points_w, dtype=np.float64).reshape(-1, 3)
@@ -313,7 +334,7 @@ class ErrorStateEKF:
             return UpdateResult(kind, False, float(d2.min()), self.gate(3), 3, y.ravel())
         y, H, sig = y[keep], H[keep], sig[keep]
         R_meas = np.diag(np.repeat(sig**2, 3))
-        return self.update(y.ravel(), H.reshape(-1, N_ERR), R_meas, kind)
+        return self.update(y.ravel(), H.reshape(-1, N_ERR), R_meas, kind, states)
 
     def update_pose(
         self, p_meas: np.ndarray, R_meas_wb: np.ndarray, cov: np.ndarray, kind: str = "pose"

@@ -63,10 +63,14 @@ class LandmarkMeasurement:
     points_w: np.ndarray
     lever_b: np.ndarray
     sigma_m: float | np.ndarray
+    # error-state components it may correct (None: all; ErrorStateEKF.update's ``states``)
+    states: np.ndarray | None = None
     result: UpdateResult | None = field(default=None, repr=False)
 
     def apply(self, ekf: ErrorStateEKF) -> UpdateResult:
-        self.result = ekf.update_points(self.points_w, self.lever_b, self.sigma_m, kind="landmarks")
+        self.result = ekf.update_points(
+            self.points_w, self.lever_b, self.sigma_m, kind="landmarks", states=self.states
+        )
         return self.result
 
 

@@ -20,7 +20,7 @@ from uavloc.imu.euroc import ImuData
 
 from .config import NavigationConfig
 from .descriptor_reuse import ReusingDescriber
-from .eskf import ErrorStateEKF
+from .eskf import POSITION_VELOCITY, ErrorStateEKF
 from .fusion import DelayedFusion, LandmarkMeasurement, PoseMeasurement
 from .maps import FrameSegments, LocalMap, SegmentMap, descriptor_rotation, local_map
 from .matching import MatchConfig, Matches, SegmentMatcher
@@ -143,16 +143,20 @@ class Navigator:
                 cov = cov + np.diag(floor)
                 measurement = PoseMeasurement(frame.t, p, R, cov)
                 row.update(kind="pose", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
+        # Few centroids correct position and velocity only: one or two segments cannot tell a tilt or
+        # a bias from their own centroid error, and a wrong lone match that tilted the attitude sent
+        # the filter metres away in an unseen room (docs/navigation.md, "Lone matches").
+        states = POSITION_VELOCITY if len(m) < cfg.full_state_min_matches else None
         if measurement is None:  # fewer than 4 matches, or PnP failed: centroid (position) update
             lever_b = seen_c @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
-            measurement = LandmarkMeasurement(frame.t, points_w, lever_b, cfg.landmark_sigma_m)
+            measurement = LandmarkMeasurement(frame.t, points_w, lever_b, cfg.landmark_sigma_m, states)
             p = np.mean(points_w - lever_b @ pred.R.T, axis=0)
             row.update(kind="landmarks", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
         result = self.fusion.add_measurement(measurement)
         if result is not None and not result.accepted and row["kind"] == "pose":
             # PnP pose gated out (e.g. a wrong match among few): fall back to the per-point-gated centroids
             lever_b = seen_c @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
-            fallback = LandmarkMeasurement(frame.t, points_w, lever_b, cfg.landmark_sigma_m)
+            fallback = LandmarkMeasurement(frame.t, points_w, lever_b, cfg.landmark_sigma_m, states)
             result = self.fusion.add_measurement(fallback)
             if result is not None:
                 measurement = fallback

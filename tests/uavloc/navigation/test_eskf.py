@@ -189,3 +189,41 @@ def test_landmark_update_gates_each_point_on_its_own():
     assert res.accepted and res.dof == 9  # the three good points only
     np.testing.assert_allclose(ekf.state.p, ref.state.p, atol=1e-12)
     np.testing.assert_allclose(ekf.state.P, ref.state.P, atol=1e-14)
+
+
+def test_consider_update_corrects_only_the_masked_states_with_the_joseph_covariance():
+    """Schmidt-Kalman: gain rows of the other states zeroed; covariance from the Joseph form for that
+    gain (float64 reference written out here); attitude and biases keep their estimates."""
+    from uavloc.navigation.eskf import POSITION_VELOCITY
+
+    ekf, rng = _filter(7)
+    A = rng.normal(size=(15, 15))
+    ekf.state.P = A @ A.T * 0.01 + np.eye(15) * 1e-3
+    s0 = ekf.snapshot()
+    lever = rng.normal(0, 1.0, (1, 3))
+    pts = s0.p + lever @ s0.R.T + [[0.04, -0.03, 0.02]]
+    res = ekf.update_points(pts, lever, 0.05, states=POSITION_VELOCITY)
+    assert res.accepted
+    H = np.zeros((3, 15))
+    H[:, 0:3] = np.eye(3)
+    H[:, 6:9] = -s0.R @ np.array([[0, -lever[0, 2], lever[0, 1]], [lever[0, 2], 0, -lever[0, 0]],
+                                  [-lever[0, 1], lever[0, 0], 0]])  # fmt: skip
+    R = np.eye(3) * 0.05**2
+    K = s0.P @ H.T @ np.linalg.inv(H @ s0.P @ H.T + R)
+    K[6:] = 0.0
+    y = (pts - (s0.p + lever @ s0.R.T)).ravel()
+    np.testing.assert_allclose(ekf.state.p, s0.p + K[0:3] @ y, atol=1e-12)
+    np.testing.assert_allclose(ekf.state.v, s0.v + K[3:6] @ y, atol=1e-12)
+    np.testing.assert_allclose(ekf.state.R, s0.R, atol=1e-14)  # re-orthonormalised only
+    np.testing.assert_array_equal(ekf.state.ba, s0.ba)
+    np.testing.assert_array_equal(ekf.state.bg, s0.bg)
+    I_KH = np.eye(15) - K @ H
+    np.testing.assert_allclose(ekf.state.P, I_KH @ s0.P @ I_KH.T + K @ R @ K.T, atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(ekf.state.P) > 0)
+    # the considered states' own covariance block is untouched
+    np.testing.assert_allclose(ekf.state.P[6:, 6:], s0.P[6:, 6:], atol=1e-12)
+    # without the mask: the full update, which moves the attitude too
+    full = ErrorStateEKF(EkfNoise())
+    full.restore(s0)
+    full.update_points(pts, lever, 0.05)
+    assert np.abs(so3_log(s0.R.T @ full.state.R)).max() > 1e-6

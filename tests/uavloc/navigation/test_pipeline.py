@@ -108,6 +108,31 @@ def test_a_lone_match_waits_while_the_prediction_is_uncertain(flight):
     assert allowed.add_frame(copy.deepcopy(one))["kind"] == "landmarks"
 
 
+def test_few_matches_correct_position_and_velocity_only(flight):
+    """A frame with fewer matches than ``full_state_min_matches`` moves position (and velocity) but
+    not the attitude or the biases; with the threshold at 1 the same frame moves the attitude too."""
+    from uavloc.errors import ConfigError
+    from uavloc.geometry import so3_log
+
+    frame = next(f for f in flight.frames[30:] if len(f) >= 4)
+    one = FrameSegments.from_list(frame.t, [frame.segment(0)], frame.labels[:1], frame.centres_px[:1],
+                                  descriptors=frame.descriptors[:1], instance_ids=frame.instance_ids[:1])  # fmt: skip
+    one.segment(0)[:] += [0.05, -0.04, 0.03]  # a centroid off by a few cm: something to correct
+    for threshold, attitude_moves in ((3, False), (1, True)):
+        nav = _navigator_at(flight, frame, full_state_min_matches=threshold)
+        before = nav.ekf.snapshot()
+        row = nav.add_frame(copy.deepcopy(one))
+        after = nav.ekf.state
+        assert row["accepted"] and row["n_matches"] == 1
+        assert np.linalg.norm(after.p - before.p) > 1e-3
+        moved = (
+            np.abs(so3_log(before.R.T @ after.R)).max() > 1e-9 or np.abs(after.ba - before.ba).max() > 1e-9
+        )
+        assert moved == attitude_moves
+    with pytest.raises(ConfigError, match="full_state_min_matches"):
+        NavigationConfig(full_state_min_matches=0)
+
+
 def test_config_file_and_overrides(tmp_path):
     path = tmp_path / "nav.json"
     path.write_text(json.dumps({"match": {"k": 3}, "noise": {"inflation": 2.0}}))
