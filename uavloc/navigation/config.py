@@ -68,8 +68,9 @@ class NavigationConfig:
     lone_match_max_sigma_m: float = 2.0
     # A centroid update from fewer matched segments than this corrects position and velocity only
     # (a Schmidt "consider" update: attitude and biases keep their estimates and covariance); 1 = every
-    # update corrects the full state. Three unseen-room flights: docs/navigation.md, "Lone matches".
-    full_state_min_matches: int = 3
+    # update corrects the full state (default). 3 helped offline and stopped one divergence, but made
+    # most real-time runs worse: docs/navigation.md, "Lone matches".
+    full_state_min_matches: int = 1
     # 2D point of PnP: "projected_centroid" (the observed centroid, consistent with the refined 3D
     # point) or "mask_centre" (the thesis: mask centre against the map centroid)
     pnp_image_point: str = "projected_centroid"

@@ -143,9 +143,8 @@ class Navigator:
                 cov = cov + np.diag(floor)
                 measurement = PoseMeasurement(frame.t, p, R, cov)
                 row.update(kind="pose", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
-        # Few centroids correct position and velocity only: one or two segments cannot tell a tilt or
-        # a bias from their own centroid error, and a wrong lone match that tilted the attitude sent
-        # the filter metres away in an unseen room (docs/navigation.md, "Lone matches").
+        # Optionally few centroids correct position and velocity only: one or two segments cannot tell
+        # a tilt or a bias from their own centroid error (docs/navigation.md, "Lone matches").
         states = POSITION_VELOCITY if len(m) < cfg.full_state_min_matches else None
         if measurement is None:  # fewer than 4 matches, or PnP failed: centroid (position) update
             lever_b = seen_c @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
