@@ -180,12 +180,7 @@ def quantize_dynamic_model(model: str | os.PathLike, out: str | os.PathLike) -> 
     if candidates == 0:
         raise ModelFileError(
             f"{model}: a '{meta.family}' graph without MatMul/Gemm layers; dynamic int8 would change "
-            "nothing"
-            + (
-                ", use the calibrated static quantisation (no --dynamic)"
-                if meta.family in QUANTIZABLE_FAMILIES
-                else "; fly the float model"
-            )  # fmt: skip
+            "nothing; fly the float model"
         )
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=".quantize-") as tmp:
