@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import pickle
 import sys
 import time
@@ -36,7 +35,12 @@ from benchmarks._common import machine, print_table  # noqa: E402
 from datasets.segmap.flights import CocoInstanceMasks, instance_ids_by_iou  # noqa: E402
 from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
 from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
-from uavloc.navigation.config import InitConfig, NavigationConfig  # noqa: E402
+from uavloc.navigation.config import (  # noqa: E402
+    InitConfig,
+    NavigationConfig,
+    load_navigation_config,
+    parse_overrides,
+)
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
 from uavloc.navigation.maps import DESCRIPTOR_FRAMES, build_global_map, descriptor_rotation  # noqa: E402
@@ -102,22 +106,15 @@ def add_room_args(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--cache", help="pickle of the front end's segments (written once, then reused)")
     ap.add_argument(
         "--nav-set", action="append", default=[], metavar="KEY=VALUE",
-        help="a top-level NavigationConfig field for every run, VALUE as JSON (e.g. full_state_min_matches=1)",
+        help="a NavigationConfig key for every run, VALUE as JSON (e.g. full_state_min_matches=3, match.k=3)",
     )  # fmt: skip
 
 
-def nav_overrides(args: argparse.Namespace) -> dict:
-    """``--nav-set`` as NavigationConfig keyword arguments."""
-    out = {}
-    for item in args.nav_set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--nav-set {item!r}: expected KEY=VALUE")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
+def with_nav_set(cfg: NavigationConfig, args: argparse.Namespace) -> NavigationConfig:
+    """``cfg`` with the ``--nav-set`` overrides (dotted keys, checked like ``uavloc navigate --set``)."""
+    if not args.nav_set:
+        return cfg
+    return load_navigation_config(None, parse_overrides(args.nav_set, "--nav-set"), base=cfg)
 
 
 def room_segments(args: argparse.Namespace):
@@ -241,9 +238,7 @@ def main() -> None:
                 cfg_nav = dataclasses.replace(cfg_nav, min_overlap=0.0, lone_match_max_sigma_m=float("inf"))
             if args.refine_iterations:
                 cfg_nav = dataclasses.replace(cfg_nav, refine_iterations=args.refine_iterations)
-            cfg_nav = dataclasses.replace(
-                cfg_nav, descriptor_frame=args.descriptor_frame, **nav_overrides(args)
-            )
+            cfg_nav = with_nav_set(dataclasses.replace(cfg_nav, descriptor_frame=args.descriptor_frame), args)
             if online:
                 for f in testing:
                     f.descriptors = None

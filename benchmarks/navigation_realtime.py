@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._common import machine, print_table  # noqa: E402
-from benchmarks.navigation_indoor import add_room_args, flight_imu, nav_overrides, room_segments  # noqa: E402
+from benchmarks.navigation_indoor import add_room_args, flight_imu, room_segments, with_nav_set  # noqa: E402
 from uavloc.navigation.config import NavigationConfig  # noqa: E402
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
@@ -110,13 +110,11 @@ def main() -> None:
     if args.reuse_min_iou is not None:
         reuse = dataclasses.replace(reuse, min_box_iou=args.reuse_min_iou)
 
-    overrides = nav_overrides(args)
+    nav_config = with_nav_set(NavigationConfig(descriptor_reuse=reuse), args)
     current: list[Navigator] = []
 
     def navigator(describe=None) -> Navigator:
-        nav = Navigator(
-            gmap, camera, T_BC_FORWARD, NavigationConfig(descriptor_reuse=reuse, **overrides), describe
-        )
+        nav = Navigator(gmap, camera, T_BC_FORWARD, nav_config, describe)
         nav.initialize(0.0, truth.p[0], truth.v[0], truth.q[0])
         current[:] = [nav]  # the live front end rotates the points with this filter's attitude
         return nav

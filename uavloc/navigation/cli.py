@@ -118,19 +118,6 @@ def run_build_map(args: argparse.Namespace) -> int:
     return 0
 
 
-def _overrides(items: list[str]) -> dict:
-    out = {}
-    for item in items:
-        if "=" not in item:
-            raise InputError(f"--set {item!r}: use KEY=VALUE, e.g. --set match.k=3")
-        k, v = item.split("=", 1)
-        try:
-            out[k] = json.loads(v)
-        except json.JSONDecodeError:
-            out[k] = v
-    return out
-
-
 def _T_bc(text: str) -> np.ndarray:
     from .synthetic_scene import T_BC_FORWARD
 
@@ -182,14 +169,14 @@ def run_navigate(args: argparse.Namespace) -> int:
     from uavloc.imu.synthetic import Trajectory
     from uavloc.segments.descriptor import SegmentDescriber
 
-    from .config import load_navigation_config
+    from .config import load_navigation_config, parse_overrides
     from .evaluation import dead_reckoning, trajectory_errors
     from .frames_io import load_frames
     from .maps import SegmentMap
     from .outputs import plot_run, write_run
     from .pipeline import Navigator, run_navigation
 
-    cfg = load_navigation_config(args.config, _overrides(args.set))
+    cfg = load_navigation_config(args.config, parse_overrides(args.set))
     gmap = SegmentMap.load(args.map)
     if args.realtime and not (args.frames and args.segmenter and args.descriptor):
         raise InputError("--realtime runs the front end live: pass --frames, --segmenter and --descriptor")

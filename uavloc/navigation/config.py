@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from uavloc.errors import ConfigError
+from uavloc.errors import ConfigError, InputError
 
 from .descriptor_reuse import DescriptorReuseConfig
 from .eskf import EkfNoise
@@ -17,7 +17,7 @@ from .maps import DESCRIPTOR_FRAMES
 from .matching import MatchConfig
 from .pnp import PnPConfig
 
-__all__ = ["InitConfig", "NavigationConfig", "load_navigation_config"]
+__all__ = ["InitConfig", "NavigationConfig", "load_navigation_config", "parse_overrides"]
 
 
 @dataclass(frozen=True)
@@ -122,11 +122,27 @@ def _build(cls, data: dict[str, Any], where: str):
         raise ConfigError(f"navigation config {where or 'root'}: {exc}") from None
 
 
+def parse_overrides(items: list[str], flag: str = "--set") -> dict[str, Any]:
+    """``KEY=VALUE`` command-line items as ``load_navigation_config`` overrides (VALUE as JSON, else text)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise InputError(f"{flag} {item!r}: use KEY=VALUE, e.g. {flag} match.k=3")
+        k, v = item.split("=", 1)
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
 def load_navigation_config(
-    path: str | os.PathLike | None = None, overrides: dict[str, Any] | None = None
+    path: str | os.PathLike | None = None,
+    overrides: dict[str, Any] | None = None,
+    base: NavigationConfig | None = None,
 ) -> NavigationConfig:
-    """Defaults, updated by a JSON/YAML file and then by ``{"a.b": value}`` overrides."""
-    data: dict[str, Any] = {}
+    """``base`` (default: the defaults), updated by a JSON/YAML file and then by ``{"a.b": value}`` overrides."""
+    data: dict[str, Any] = base.to_dict() if base is not None else {}
     if path is not None:
         path = Path(path)
         if not path.is_file():
@@ -139,12 +155,15 @@ def load_navigation_config(
                 raise ConfigError(
                     f"{path}: reading YAML needs PyYAML (pip install pyyaml), or pass JSON"
                 ) from None
-            data = yaml.safe_load(text) or {}
+            loaded = yaml.safe_load(text) or {}
         else:
             try:
-                data = json.loads(text)
+                loaded = json.loads(text)
             except json.JSONDecodeError as exc:
                 raise ConfigError(f"{path}: not valid JSON ({exc})") from None
+        if not isinstance(loaded, dict):
+            raise ConfigError(f"{path}: expected a mapping, got {type(loaded).__name__}")
+        _merge(data, loaded)
     for key, value in (overrides or {}).items():
         node = data
         parts = key.split(".")
@@ -152,3 +171,12 @@ def load_navigation_config(
             node = node.setdefault(part, {})
         node[parts[-1]] = value
     return _build(NavigationConfig, data, "")
+
+
+def _merge(into: dict[str, Any], update: dict[str, Any]) -> None:
+    """Nested-dict update: a file's ``match: {k: 3}`` changes k and keeps the base's other match keys."""
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(into.get(key), dict):
+            _merge(into[key], value)
+        else:
+            into[key] = value

@@ -147,6 +147,12 @@ def test_config_file_and_overrides(tmp_path):
 
     with pytest.raises(ConfigError, match="unknown navigation config key 'match.kk'"):
         load_navigation_config(None, {"match.kk": 1})
+    # from a base config (the benchmarks' --nav-set): its own values stay unless the file/overrides set them
+    base = NavigationConfig(use_pnp=False, landmark_sigma_m=0.3)
+    cfg = load_navigation_config(path, {"pnp.sigma_px": 4.0}, base=base)
+    assert not cfg.use_pnp and cfg.landmark_sigma_m == 0.3 and cfg.match.k == 3 and cfg.pnp.sigma_px == 4.0
+    assert cfg.match.w_desc == base.match.w_desc  # the file's match: {k: 3} keeps the other match keys
+    assert load_navigation_config(None, None, base=base) == base
 
 
 def test_cli_build_map_and_navigate(tmp_path, flight, capsys):
