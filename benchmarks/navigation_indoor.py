@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks._common import machine, print_table  # noqa: E402
 from datasets.segmap.flights import CocoInstanceMasks, instance_ids_by_iou  # noqa: E402
+from datasets.synth.indoor import CLASSES  # noqa: E402
 from uavloc.geometry import invert, matrix_to_quat  # noqa: E402
 from uavloc.imu.synthetic import Trajectory, synthesize_imu  # noqa: E402
 from uavloc.navigation.config import (  # noqa: E402
@@ -223,7 +224,7 @@ def main() -> None:
         desc_s = (time.perf_counter() - d0) / len(mapping)  # timed on the mapping frames
         if not online:
             describe(testing, kind)
-        gmap = build_global_map(mapping)
+        gmap = build_global_map(mapping, meta={"class_names": CLASSES})  # structure_classes look here
         n_obs = sum(len(f) for f in testing)
         init = InitConfig(sigma_bg_deg_s=0.05, sigma_ba_m_s2=0.02) if args.calibrated_imu else InitConfig()
         for mode in ("nn", "nn, no PnP", "none"):

@@ -34,6 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks._common import machine, print_table  # noqa: E402
 from benchmarks.navigation_indoor import add_room_args, flight_imu, room_segments, with_nav_set  # noqa: E402
+from datasets.synth.indoor import CLASSES  # noqa: E402
 from uavloc.navigation.config import NavigationConfig  # noqa: E402
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
@@ -100,7 +101,7 @@ def main() -> None:
     map_describer = SegmentDescriber(args.model)
     for f in mapping:  # world-oriented points (descriptor_frame "world") with the mapping poses
         f.descriptors = map_describer.describe(f.segments(descriptor_rotation("world", f.T_wc)))
-    gmap = build_global_map(mapping)
+    gmap = build_global_map(mapping, meta={"class_names": CLASSES})  # structure_classes look here
     graph = args.runtime_graph or args.maskrcnn
     extraction = {"pixel_stride": args.pixel_stride}
 
@@ -132,7 +133,12 @@ def main() -> None:
         described[0] += len(segments)
         return live_describer.describe(segments)
 
-    stages = live.stages(describe_counted, reuse, lambda: current[0].current_descriptor_rotation())
+    stages = live.stages(
+        describe_counted,
+        reuse,
+        lambda: current[0].current_descriptor_rotation(),
+        skip_labels=navigator().structure_labels,
+    )  # structure is fitted, not described
     rows = []
     for _ in range(args.repeats):
         described[0] = 0

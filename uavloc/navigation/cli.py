@@ -89,10 +89,11 @@ def run_build_map(args: argparse.Namespace) -> int:
     from .frames_io import load_frames
     from .maps import build_global_map, descriptor_rotation
 
+    class_names = None
     if args.segments:
         frames, camera, _ = load_frames(args.segments)
     else:
-        frames, camera, _ = _frames_from_rgbd(args.frames, args.segmenter, args.pixel_stride)
+        frames, camera, _, class_names = _frames_from_rgbd(args.frames, args.segmenter, args.pixel_stride)
     describe = _describer(args.descriptor)
     for f in frames:
         if describe is not None:  # a frame without segments gets a [0, D] array
@@ -109,6 +110,7 @@ def run_build_map(args: argparse.Namespace) -> int:
             "descriptor": args.descriptor or "stored",
             "camera": camera.to_dict(),
             **({"descriptor_frame": args.descriptor_frame} if args.descriptor else {}),
+            **({"class_names": list(class_names)} if class_names else {}),  # structure_classes look here
         },  # fmt: skip
     )
     gmap.save(args.out)
@@ -142,7 +144,7 @@ def _frames_from_rgbd(folder: str, segmenter: str | None, pixel_stride: int = 1)
     _, camera, _ = read_rgbd_sequence(folder)
     front = SegmentFrontEnd.from_onnx(segmenter, camera, {"pixel_stride": pixel_stride})
     frames, camera = frames_from_sequence(folder, front)
-    return frames, camera, 0
+    return frames, camera, 0, front.class_names
 
 
 def _captured_rgbd(folder: str, segmenter: str, pixel_stride: int):
@@ -189,7 +191,7 @@ def run_navigate(args: argparse.Namespace) -> int:
     elif args.segments:
         frames, camera, t0_frames = load_frames(args.segments)
     else:
-        frames, camera, t0_frames = _frames_from_rgbd(args.frames, args.segmenter, args.pixel_stride)
+        frames, camera, t0_frames, _ = _frames_from_rgbd(args.frames, args.segmenter, args.pixel_stride)
         for f in frames:  # the sequence's poses are for mapping runs; navigation must not see them
             f.T_wc = None
     imu = read_euroc_imu(args.imu)
@@ -222,7 +224,8 @@ def run_navigate(args: argparse.Namespace) -> int:
         from .realtime import run_realtime
 
         describer = SegmentDescriber(args.descriptor, intra_op_threads=1)
-        stages = front.stages(describer.describe, cfg.descriptor_reuse, nav.current_descriptor_rotation)
+        stages = front.stages(describer.describe, cfg.descriptor_reuse, nav.current_descriptor_rotation,
+                              skip_labels=nav.structure_labels)  # fmt: skip
         res = run_realtime(nav, imu, t_imu, captured, stages, speed=args.speed,
                            stage_workers=[args.segmenter_workers, 1])  # fmt: skip
     else:

@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from uavloc.errors import ConfigError, InputError
 
 from .descriptor_reuse import DescriptorReuseConfig
@@ -71,6 +73,30 @@ class NavigationConfig:
     # update corrects the full state (default). 3 helped offline and stopped one divergence, but made
     # most real-time runs worse: docs/navigation.md, "Lone matches".
     full_state_min_matches: int = 1
+    # Building structure (walls, pillars, floors): its segments are not matched as landmarks; the
+    # frame's structure points are fitted to the map's structure surface (point to plane), a position
+    # update along the directions the fit pins (structure.py, docs/navigation.md "Structure").
+    # structure_classes are looked up in the map's class names (meta "class_names"); structure_labels
+    # (class ids) wins when given. Neither found: structure segments are matched like any other.
+    structure_classes: tuple[str, ...] = ("Building",)
+    structure_labels: tuple[int, ...] = ()
+    structure_sigma_m: float = 0.2  # offset noise along a direction as constrained as a compact object's
+    structure_min_information: float = 0.01  # cap on how little a direction may be pinned (1/3 = isotropic)
+    structure_max_points: int = 300  # frame points used in the fit (evenly strided subsample)
+    structure_max_range_m: float = (
+        5.0  # frame points farther (camera z) are left out: depth noise grows as z^2
+    )
+    # depth noise of the sensor, sigma = k z^2 (m; structured light ~0.002): the fit weighs each point
+    # by 1 / (sigma^2 + structure_voxel_m^2), so near surfaces count more than far, noisy ones
+    structure_depth_noise_per_m2: float = 0.002
+    structure_min_overlap: float = 0.5  # fraction that must land on the surface after the fit, else skipped
+    # a frame with structure but no matched object corrects position and velocity only: a translation
+    # fit over points spread across the view says little about the attitude, and letting it tilt the
+    # filter cost room 0 of the benchmark 0.13 -> 0.21 m (docs/navigation.md "Structure")
+    structure_alone_corrects_attitude: bool = False
+    structure_voxel_m: float = 0.05  # the map's structure points averaged per voxel
+    structure_normal_k: int = 20  # neighbours of a map point for its normal
+    structure_max_curvature: float = 0.15  # flatter neighbourhoods only (surface variation; 1/3 = a blob)
     # 2D point of PnP: "projected_centroid" (the observed centroid, consistent with the refined 3D
     # point) or "mask_centre" (the thesis: mask centre against the map centroid)
     pnp_image_point: str = "projected_centroid"
@@ -82,6 +108,23 @@ class NavigationConfig:
     descriptor_frame: str = "world"
 
     def __post_init__(self) -> None:
+        try:
+            labels = tuple(int(x) for x in np.atleast_1d(np.asarray(self.structure_labels)))
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"structure_labels={self.structure_labels!r}: a list of class ids, e.g. [1]"
+            ) from None
+        object.__setattr__(self, "structure_labels", labels)
+        if isinstance(self.structure_classes, str):
+            raise ConfigError(
+                f"structure_classes={self.structure_classes!r}: a list of class names, e.g. [Building]"
+            )
+        object.__setattr__(self, "structure_classes", tuple(str(c) for c in self.structure_classes))
+        if not (self.structure_sigma_m > 0 and 0 < self.structure_min_information <= 1 / 3):
+            raise ConfigError(
+                f"structure_sigma_m={self.structure_sigma_m}, structure_min_information="
+                f"{self.structure_min_information}: need sigma > 0 and 0 < information <= 1/3"
+            )
         if self.descriptor_frame not in DESCRIPTOR_FRAMES:
             raise ConfigError(
                 f"descriptor_frame={self.descriptor_frame!r}: choose one of {', '.join(DESCRIPTOR_FRAMES)}"
@@ -101,6 +144,14 @@ class NavigationConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+    def structure_ids(self, class_names: list[str] | None) -> tuple[int, ...]:
+        """The class ids treated as structure: ``structure_labels``, else ``structure_classes`` found
+        (case-insensitively) in ``class_names``."""
+        if self.structure_labels or not class_names:
+            return self.structure_labels
+        wanted = {c.lower() for c in self.structure_classes}
+        return tuple(i for i, name in enumerate(class_names) if str(name).lower() in wanted)
 
 
 def _build(cls, data: dict[str, Any], where: str):

@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import block_diag, cho_factor, cho_solve
 from scipy.stats import chi2
 
 from uavloc.errors import InputError
@@ -309,7 +309,9 @@ class ErrorStateEKF:
 
         The centroid measurement of the thesis: a matched map segment's world centroid ``points_w[i]``
         and the same segment's centroid measured from the depth, in the body frame, ``lever_b[i]``.
-        Unlike ``p = c_w - R l`` it keeps the attitude coupling in ``H``. ``states``: as in `update`.
+        Unlike ``p = c_w - R l`` it keeps the attitude coupling in ``H``. ``sigma_m``: one sigma, one
+        per point [M], or one 3x3 world-frame covariance per point [M, 3, 3] (a surface fit pins only
+        the directions it saw). ``states``: as in `update`.
         """
         s = self._require()
         c = np.asarray(points_w, dtype=np.float64).reshape(-1, 3)
@@ -323,17 +325,15 @@ class ErrorStateEKF:
         H[:, :, P_IDX] = np.eye(3)
         H[:, :, TH_IDX] = -s.R @ skew(lever)
         y = c - (s.p + lever @ s.R.T)
-        sig = np.broadcast_to(np.asarray(sigma_m, dtype=np.float64), (m,)) if np.ndim(sigma_m) <= 1 else None
-        if sig is None:
-            raise InputError("sigma_m must be one sigma or one per point (metres)")
+        cov = _point_covariances(sigma_m, m)
         # gate each point on its own first (3 dof): one wrong match must not sink or corrupt the rest
-        S = H @ s.P[None] @ np.swapaxes(H, 1, 2) + np.eye(3) * (sig**2)[:, None, None]
+        S = H @ s.P[None] @ np.swapaxes(H, 1, 2) + cov
         d2 = np.einsum("mi,mi->m", y, np.linalg.solve(S, y[..., None])[..., 0])
         keep = d2 <= self.gate(3)
         if not keep.any():
             return UpdateResult(kind, False, float(d2.min()), self.gate(3), 3, y.ravel())
-        y, H, sig = y[keep], H[keep], sig[keep]
-        R_meas = np.diag(np.repeat(sig**2, 3))
+        y, H, cov = y[keep], H[keep], cov[keep]
+        R_meas = block_diag(*cov)  # the points' errors are independent
         return self.update(y.ravel(), H.reshape(-1, N_ERR), R_meas, kind, states)
 
     def update_pose(
@@ -378,3 +378,15 @@ def _cov(cov: np.ndarray, n: int) -> np.ndarray:
     if c.shape == (n, n):
         return c
     raise InputError(f"measurement covariance must be a sigma, {n} sigmas or {n}x{n}, got shape {c.shape}")
+
+
+def _point_covariances(sigma_m: float | np.ndarray, m: int) -> np.ndarray:
+    """[m, 3, 3] covariances from one sigma, one sigma per point, or the covariances themselves."""
+    a = np.asarray(sigma_m, dtype=np.float64)
+    if a.ndim <= 1 and a.size in (1, m):
+        return np.eye(3) * (np.broadcast_to(a.reshape(-1), (m,)) ** 2)[:, None, None]
+    if a.shape == (m, 3, 3) and np.all(np.isfinite(a)):
+        return 0.5 * (a + np.swapaxes(a, 1, 2))
+    raise InputError(
+        f"sigma_m of shape {a.shape}: give one sigma, one per point ({m}) or [{m}, 3, 3] covariances (metres)"
+    )

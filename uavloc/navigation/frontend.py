@@ -109,12 +109,15 @@ class SegmentFrontEnd:
 
     def stages(self, describe: Callable[[list[np.ndarray]], np.ndarray] | None = None,
                reuse: DescriptorReuseConfig | None = None,
-               rotation: Callable[[], np.ndarray | None] | None = None) -> list[Callable]:  # fmt: skip
+               rotation: Callable[[], np.ndarray | None] | None = None,
+               skip_labels: Sequence[int] = ()) -> list[Callable]:  # fmt: skip
         """The front end as two pipeline stages for ``realtime.run_realtime``: a ``CapturedFrame`` ->
         its masks (the segmenter), then masks + depth -> ``FrameSegments`` with descriptors
         (``reuse``: recent frames' descriptors kept for unchanged views, ``descriptor_reuse.py``;
         ``rotation``: the points' rotation before describing, ``Navigator.current_descriptor_rotation``;
-        None describes camera-frame points)."""
+        None describes camera-frame points; ``skip_labels``: classes left undescribed, zero rows, as
+        the navigator fits its structure classes instead of matching them, ``Navigator.structure_labels``)."""
+        skip = np.asarray(skip_labels, dtype=np.int64)
         describe_frame = None
         if describe is not None:
             describe_frame = ReusingDescriber(
@@ -128,7 +131,16 @@ class SegmentFrontEnd:
             frame, out = item
             segments = self.segments_from_masks(out, frame.rgb, frame.depth_m, frame.t)
             if describe_frame is not None:
-                segments.descriptors = describe_frame(segments, rotation() if rotation else None)
+                R = rotation() if rotation else None
+                keep = ~np.isin(segments.labels, skip)
+                if keep.all():
+                    segments.descriptors = describe_frame(segments, R)
+                elif keep.any():
+                    d = np.asarray(describe_frame(segments.subset(keep), R), dtype=np.float32)
+                    segments.descriptors = np.zeros((len(segments), d.shape[1]), np.float32)
+                    segments.descriptors[keep] = d
+                else:  # structure only: nothing to describe
+                    segments.descriptors = np.zeros((len(segments), 0), np.float32)
             return segments
 
         return [segment, extract]

@@ -64,7 +64,8 @@ class FrameSegments:
             self.instance_ids = np.full(s, -1, dtype=np.int64)
         self.instance_ids = np.asarray(self.instance_ids, dtype=np.int64).reshape(s)
         if self.descriptors is not None:
-            self.descriptors = np.asarray(self.descriptors, dtype=np.float32).reshape(s, -1)
+            d = np.asarray(self.descriptors, dtype=np.float32)
+            self.descriptors = d.reshape(s, -1) if s else d.reshape(0, d.shape[-1] if d.ndim == 2 else 0)
         if self.offsets[0] != 0 or self.offsets[-1] != len(self.points) or np.any(np.diff(self.offsets) <= 0):
             raise InputError(
                 "segment offsets must start at 0, end at len(points) and give every segment points"
@@ -93,6 +94,17 @@ class FrameSegments:
 
     def segment(self, s: int) -> np.ndarray:
         return self.points[self.offsets[s] : self.offsets[s + 1]]
+
+    def subset(self, keep: np.ndarray) -> FrameSegments:
+        """The segments selected by the boolean mask ``keep`` [S], as a frame of their own."""
+        keep = np.asarray(keep, dtype=bool).reshape(len(self))
+        idx = np.flatnonzero(keep)
+        sizes = np.diff(self.offsets)[idx]
+        offsets = np.r_[0, np.cumsum(sizes)].astype(np.int64)
+        points = self.points[np.repeat(keep, np.diff(self.offsets))]
+        desc = None if self.descriptors is None else self.descriptors[idx]
+        return FrameSegments(self.t, points, offsets, self.labels[idx], self.centres_px[idx], desc,
+                             self.instance_ids[idx], self.T_wc)  # fmt: skip
 
     def segments(self, R: np.ndarray | None = None) -> list[np.ndarray]:
         """Each segment's points [n, 3]; rotated by ``R`` (3x3) when given, e.g. ``R_wc`` for

@@ -65,20 +65,24 @@ class Matches:
 class SegmentMatcher:
     """Matches local maps against one global map (its descriptor KD-tree is built once)."""
 
-    def __init__(self, global_map: SegmentMap, config: MatchConfig = MatchConfig()):
+    def __init__(
+        self, global_map: SegmentMap, config: MatchConfig = MatchConfig(), rows: np.ndarray | None = None
+    ):
+        """``rows``: the map segments that may be matched (boolean mask or indices; default all)."""
         if len(global_map) == 0:
             raise InputError("the global map is empty; build it from mapping frames that contain segments")
         if config.k < 1:
             raise InputError(f"match k={config.k}: must be >= 1 (the thesis uses 5)")
         self.map = global_map
         self.config = config
-        self.index = DescriptorIndex(global_map.descriptors)
+        self._rows = np.arange(len(global_map)) if rows is None else np.arange(len(global_map))[rows]
+        self.index = DescriptorIndex(global_map.descriptors[self._rows]) if len(self._rows) else None
 
     def match(self, local: LocalMap) -> Matches:
         cfg = self.config
         q = len(local)
         empty = np.zeros(0, dtype=np.int64)
-        if q == 0:
+        if q == 0 or self.index is None:
             return Matches(empty, empty, np.zeros(0), np.zeros(0), np.zeros(0), 0, 0)
         if local.descriptors.shape[1] != self.map.descriptor_dim:
             raise InputError(
@@ -86,6 +90,7 @@ class SegmentMatcher:
                 "describe both with the same model"
             )
         d_desc, rows, _ = self.index.query(local.descriptors, k=cfg.k)  # [Q, k]
+        rows = self._rows[rows]
         d_cent = np.linalg.norm(local.centroids_w[:, None, :] - self.map.centroids[rows], axis=-1)
         label_cost = (local.frame.labels[:, None] != self.map.labels[rows]).astype(np.float64)
         cost = cfg.w_desc * d_desc + cfg.w_centroid * d_cent + cfg.w_label * label_cost

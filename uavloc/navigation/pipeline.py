@@ -25,13 +25,14 @@ from .fusion import DelayedFusion, LandmarkMeasurement, PoseMeasurement
 from .maps import FrameSegments, LocalMap, SegmentMap, descriptor_rotation, local_map
 from .matching import MatchConfig, Matches, SegmentMatcher
 from .pnp import body_pose_covariance, solve_segment_pnp
+from .structure import StructureLayer
 
 __all__ = ["Navigator", "NavigationResult", "run_navigation"]
 
 DIAG_FIELDS = (
     "t", "n_segments", "n_candidates", "n_matches", "n_low_overlap", "n_correct", "kind", "pnp_inliers", "pnp_rms_px",
     "accepted", "mahalanobis2", "gate", "p_pred_x", "p_pred_y", "p_pred_z", "p_meas_x", "p_meas_y", "p_meas_z",
-    "latency_s",
+    "latency_s", "structure_points", "structure_overlap", "structure_min_info",
 )  # fmt: skip
 
 
@@ -65,7 +66,17 @@ class Navigator:
             config.noise, np.array([0.0, 0.0, -config.gravity_m_s2]), config.gate_probability
         )
         self.fusion = DelayedFusion(self.ekf, config.buffer_s)
-        self.matcher = SegmentMatcher(global_map, config.match)
+        # structure classes are fitted as one surface (structure.py), the other segments matched
+        self.structure_labels = np.asarray(config.structure_ids(global_map.meta.get("class_names")), np.int64)
+        structure = np.isin(global_map.labels, self.structure_labels)
+        self.structure = (
+            StructureLayer(global_map, tuple(self.structure_labels), config.structure_voxel_m,
+                           config.structure_normal_k, config.structure_max_curvature)
+            if structure.any() else None
+        )  # fmt: skip
+        if self.structure is None:  # no structure in the map: its classes are matched like the rest
+            self.structure_labels = self.structure_labels[:0]
+        self.matcher = SegmentMatcher(global_map, config.match, rows=~structure)
         # one KD-tree over every map point, with the segment of each point, for the centroid fit
         self._tree = cKDTree(global_map.points) if len(global_map.points) else None
         self._point_segment = np.repeat(np.arange(len(global_map)), np.diff(global_map.offsets))
@@ -100,6 +111,14 @@ class Navigator:
         row.update(p_pred_x=pred.p[0], p_pred_y=pred.p[1], p_pred_z=pred.p[2])
         if len(frame) == 0:
             return row
+        structure = None
+        if self.structure is not None:
+            is_structure = np.isin(frame.labels, self.structure_labels)
+            if is_structure.any():
+                structure = self.structure_point(frame.subset(is_structure), T_wc_pred, row)
+                frame = frame.subset(~is_structure)
+        if len(frame) == 0 and frame.descriptors is None:  # structure only: nothing to describe
+            frame.descriptors = np.zeros((0, self.map.descriptor_dim), np.float32)
         if frame.descriptors is None:
             if self.describe is None:
                 raise InputError("frame segments carry no descriptors and no descriptor model was given")
@@ -119,7 +138,9 @@ class Navigator:
         known = frame.instance_ids[m.local] >= 0
         if known.any():
             row["n_correct"] = int(np.sum(frame.instance_ids[m.local] == self.map.ids[m.map]))
-        if len(m) == 0 or (len(m) == 1 and sigma_pos > cfg.lone_match_max_sigma_m):
+        if len(m) == 1 and sigma_pos > cfg.lone_match_max_sigma_m:
+            m, points_w, seen_c = m.subset([]), points_w[:0], seen_c[:0]
+        if len(m) == 0 and structure is None:
             return row
         measurement = None
         if cfg.use_pnp and len(m) >= cfg.pnp.min_matches:
@@ -145,26 +166,66 @@ class Navigator:
                 row.update(kind="pose", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
         # Optionally few centroids correct position and velocity only: one or two segments cannot tell
         # a tilt or a bias from their own centroid error (docs/navigation.md, "Lone matches").
-        states = POSITION_VELOCITY if len(m) < cfg.full_state_min_matches else None
+        n_points = len(m) + (structure is not None)
+        states = POSITION_VELOCITY if n_points < cfg.full_state_min_matches else None
+        if len(m) == 0 and not cfg.structure_alone_corrects_attitude:
+            states = POSITION_VELOCITY
+        tag = "+structure" if structure is not None else ""
+
+        def landmarks(with_objects: bool) -> LandmarkMeasurement:
+            """The matched centroids (``with_objects``) and the structure point, each with its covariance."""
+            pts, seen = (points_w, seen_c) if with_objects else (points_w[:0], seen_c[:0])
+            cov = np.repeat(np.eye(3)[None] * cfg.landmark_sigma_m**2, len(pts), axis=0)
+            if structure is not None:
+                pts, seen = np.vstack([pts, structure[0]]), np.vstack([seen, structure[1]])
+                cov = np.concatenate([cov, structure[2][None]])
+            lever_b = seen @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
+            p = np.mean(pts - lever_b @ pred.R.T, axis=0)
+            row.update(p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
+            return LandmarkMeasurement(frame.t, pts, lever_b, cov, states)
+
         if measurement is None:  # fewer than 4 matches, or PnP failed: centroid (position) update
-            lever_b = seen_c @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
-            measurement = LandmarkMeasurement(frame.t, points_w, lever_b, cfg.landmark_sigma_m, states)
-            p = np.mean(points_w - lever_b @ pred.R.T, axis=0)
-            row.update(kind="landmarks", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
+            measurement = landmarks(True)
+            row["kind"] = ("landmarks" + tag) if len(m) else "structure"
         result = self.fusion.add_measurement(measurement)
         if result is not None and not result.accepted and row["kind"] == "pose":
             # PnP pose gated out (e.g. a wrong match among few): fall back to the per-point-gated centroids
-            lever_b = seen_c @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
-            fallback = LandmarkMeasurement(frame.t, points_w, lever_b, cfg.landmark_sigma_m, states)
+            fallback = landmarks(True)
             result = self.fusion.add_measurement(fallback)
             if result is not None:
                 measurement = fallback
-                p = np.mean(points_w - lever_b @ pred.R.T, axis=0)
-                row.update(kind="pose->landmarks", p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
+                row["kind"] = "pose->landmarks" + tag
+        elif result is not None and row["kind"] == "pose" and structure is not None:
+            self.fusion.add_measurement(landmarks(False))  # the structure beside the PnP pose
+            row["kind"] = "pose" + tag
         if result is not None:
             row.update(accepted=bool(result.accepted), mahalanobis2=result.mahalanobis2, gate=result.gate)
         row["_measurement"] = measurement
         return row
+
+    def structure_point(
+        self, frame: FrameSegments, T_wc_pred: np.ndarray, row: dict
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The frame's structure points fitted to the map's structure: (world point, the same point in
+        the camera frame, its 3x3 covariance), or None when too few land on the surface."""
+        cfg = self.config
+        pts_c = frame.points[frame.points[:, 2] <= cfg.structure_max_range_m]
+        if len(pts_c) == 0:
+            return None
+        pts_c = pts_c[:: max(1, len(pts_c) // cfg.structure_max_points)]
+        pts_w = transform_points(T_wc_pred, pts_c)
+        sigma_depth = cfg.structure_depth_noise_per_m2 * pts_c[:, 2] ** 2
+        weights = 1.0 / (sigma_depth**2 + cfg.structure_voxel_m**2)
+        fit = self.structure.align(pts_w, cfg.refine_iterations, cfg.refine_max_nn_m, weights=weights)
+        if fit is None:
+            return None
+        info = float(3.0 * np.linalg.eigvalsh(fit.information)[0])
+        row.update(structure_points=fit.n_points, structure_overlap=fit.overlap, structure_min_info=info)
+        if fit.overlap < cfg.structure_min_overlap or fit.n_points < cfg.refine_min_points:
+            return None
+        seen_c = weights @ pts_c / weights.sum()  # the point the weighted fit moved
+        point_w = transform_points(T_wc_pred, seen_c) + fit.offset
+        return point_w, seen_c, fit.covariance(cfg.structure_sigma_m, cfg.structure_min_information)
 
     def measured_points(self, local: LocalMap, m: Matches) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per match: the world point, the same point in the camera frame, and the shape overlap.

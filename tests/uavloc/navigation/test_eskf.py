@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from uavloc.errors import InputError
 from uavloc.geometry import quat_to_matrix, rotvec_to_quat, so3_exp, so3_log
 from uavloc.imu import read_euroc_groundtruth, read_euroc_imu
 from uavloc.imu.synthetic import Trajectory
@@ -227,3 +228,38 @@ def test_consider_update_corrects_only_the_masked_states_with_the_joseph_covaria
     full.restore(s0)
     full.update_points(pts, lever, 0.05)
     assert np.abs(so3_log(s0.R.T @ full.state.R)).max() > 1e-6
+
+
+def test_landmark_update_with_per_point_covariances_equals_textbook_kalman():
+    """A [M, 3, 3] covariance per point (a surface fit's): the update is the block-diagonal Kalman one."""
+    ekf, rng = _filter(7)
+    s0 = ekf.snapshot()
+    lever = rng.normal(0, 1.0, (2, 3))
+    pts = s0.p + lever @ s0.R.T + rng.normal(0, 0.03, (2, 3))
+    A = rng.normal(size=(2, 3, 3))
+    cov = np.einsum("mij,mkj->mik", A, A) * 0.01 + np.eye(3) * 1e-4  # SPD, anisotropic
+    assert ekf.update_points(pts, lever, cov).accepted
+    H = np.zeros((6, 15))
+    for i in range(2):
+        H[3 * i : 3 * i + 3, 0:3] = np.eye(3)
+        x, y, z = lever[i]
+        H[3 * i : 3 * i + 3, 6:9] = -s0.R @ np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+    R = np.zeros((6, 6))
+    R[:3, :3], R[3:, 3:] = cov[0], cov[1]
+    K = s0.P @ H.T @ np.linalg.inv(H @ s0.P @ H.T + R)
+    y = (pts - (s0.p + lever @ s0.R.T)).ravel()
+    dx = K @ y
+    np.testing.assert_allclose(ekf.state.p, s0.p + dx[0:3], atol=1e-10)
+    I_KH = np.eye(15) - K @ H
+    G = np.eye(15)  # the error reset after injecting the attitude (the filter's module docstring)
+    t = dx[6:9] / 2
+    G[6:9, 6:9] -= np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+    np.testing.assert_allclose(ekf.state.P, G @ (I_KH @ s0.P @ I_KH.T + K @ R @ K.T) @ G.T, atol=1e-10)
+    # one sigma per point is the isotropic case of the same thing
+    a, b = ErrorStateEKF(EkfNoise()), ErrorStateEKF(EkfNoise())
+    a.restore(s0), b.restore(s0)
+    a.update_points(pts, lever, [0.05, 0.08])
+    b.update_points(pts, lever, np.stack([np.eye(3) * 0.05**2, np.eye(3) * 0.08**2]))
+    np.testing.assert_allclose(a.state.P, b.state.P, atol=1e-14)
+    with pytest.raises(InputError, match="sigma_m of shape"):
+        a.update_points(pts, lever, np.eye(3))
