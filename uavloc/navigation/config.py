@@ -89,6 +89,9 @@ class NavigationConfig:
     # depth noise of the sensor, sigma = k z^2 (m; structured light ~0.002): the fit weighs each point
     # by 1 / (sigma^2 + structure_voxel_m^2), so near surfaces count more than far, noisy ones
     structure_depth_noise_per_m2: float = 0.002
+    # the restarts that measure the information: fewer iterations than the fit, which runs on the
+    # IMU's thread in real time (docs/navigation.md "Structure")
+    structure_probe_iterations: int = 2
     structure_min_overlap: float = 0.5  # fraction that must land on the surface after the fit, else skipped
     # a frame with structure but no matched object corrects position and velocity only: a translation
     # fit over points spread across the view says little about the attitude, and letting it tilt the

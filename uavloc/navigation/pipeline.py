@@ -115,7 +115,7 @@ class Navigator:
         if self.structure is not None:
             is_structure = np.isin(frame.labels, self.structure_labels)
             if is_structure.any():
-                structure = self.structure_point(frame.subset(is_structure), T_wc_pred, row)
+                structure = self.structure_point(frame, is_structure, T_wc_pred, row)
                 frame = frame.subset(~is_structure)
         if len(frame) == 0 and frame.descriptors is None:  # structure only: nothing to describe
             frame.descriptors = np.zeros((0, self.map.descriptor_dim), np.float32)
@@ -173,15 +173,17 @@ class Navigator:
         tag = "+structure" if structure is not None else ""
 
         def landmarks(with_objects: bool) -> LandmarkMeasurement:
-            """The matched centroids (``with_objects``) and the structure point, each with its covariance."""
+            """The matched centroids (``with_objects``; recorded in the row) and the structure point,
+            each with its covariance."""
             pts, seen = (points_w, seen_c) if with_objects else (points_w[:0], seen_c[:0])
             cov = np.repeat(np.eye(3)[None] * cfg.landmark_sigma_m**2, len(pts), axis=0)
             if structure is not None:
                 pts, seen = np.vstack([pts, structure[0]]), np.vstack([seen, structure[1]])
                 cov = np.concatenate([cov, structure[2][None]])
             lever_b = seen @ self.T_bc[:3, :3].T + self.T_bc[:3, 3]
-            p = np.mean(pts - lever_b @ pred.R.T, axis=0)
-            row.update(p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
+            if with_objects:
+                p = np.mean(pts - lever_b @ pred.R.T, axis=0)
+                row.update(p_meas_x=p[0], p_meas_y=p[1], p_meas_z=p[2])
             return LandmarkMeasurement(frame.t, pts, lever_b, cov, states)
 
         if measurement is None:  # fewer than 4 matches, or PnP failed: centroid (position) update
@@ -204,19 +206,21 @@ class Navigator:
         return row
 
     def structure_point(
-        self, frame: FrameSegments, T_wc_pred: np.ndarray, row: dict
+        self, frame: FrameSegments, is_structure: np.ndarray, T_wc_pred: np.ndarray, row: dict
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """The frame's structure points fitted to the map's structure: (world point, the same point in
-        the camera frame, its 3x3 covariance), or None when too few land on the surface."""
+        """The points of the frame's ``is_structure`` segments fitted to the map's structure: (world
+        point, the same point in the camera frame, its 3x3 covariance), or None when too few land."""
         cfg = self.config
-        pts_c = frame.points[frame.points[:, 2] <= cfg.structure_max_range_m]
-        if len(pts_c) == 0:
+        idx = np.flatnonzero(np.repeat(is_structure, np.diff(frame.offsets)))  # no copy of the walls
+        idx = idx[frame.points[idx, 2] <= cfg.structure_max_range_m]
+        if len(idx) == 0:
             return None
-        pts_c = pts_c[:: max(1, len(pts_c) // cfg.structure_max_points)]
+        pts_c = frame.points[idx[:: max(1, len(idx) // cfg.structure_max_points)]]
         pts_w = transform_points(T_wc_pred, pts_c)
         sigma_depth = cfg.structure_depth_noise_per_m2 * pts_c[:, 2] ** 2
         weights = 1.0 / (sigma_depth**2 + cfg.structure_voxel_m**2)
-        fit = self.structure.align(pts_w, cfg.refine_iterations, cfg.refine_max_nn_m, weights=weights)
+        fit = self.structure.align(pts_w, cfg.refine_iterations, cfg.refine_max_nn_m, weights=weights,
+                                   probe_iterations=cfg.structure_probe_iterations)  # fmt: skip
         if fit is None:
             return None
         info = float(3.0 * np.linalg.eigvalsh(fit.information)[0])

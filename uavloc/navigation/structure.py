@@ -108,6 +108,7 @@ class StructureLayer:
         max_nn_m: float,
         probe_m: float = 0.15,
         weights: np.ndarray | None = None,
+        probe_iterations: int | None = None,
     ) -> StructureFit | None:
         """Point-to-plane, translation-only fit of ``points_w`` (placed with the predicted pose),
         each point weighted by ``weights`` (e.g. the inverse variance of its depth; default equal);
@@ -123,13 +124,14 @@ class StructureLayer:
         if self._tree is None or len(points_w) == 0:
             return None
         w = np.ones(len(points_w)) if weights is None else np.asarray(weights, dtype=np.float64)
+        probe_iterations = iterations if probe_iterations is None else probe_iterations
         start = self._fit(points_w, w, np.zeros(3), iterations, max_nn_m, wide_first=True)
         if start is None:
             return None
         offset, directions, facing = start
         come_back = np.zeros(3)
         for k, v in enumerate(directions.T):
-            ends = [self._fit(points_w, w, offset + sign * probe_m * v, iterations, max_nn_m, wide_first=False)
+            ends = [self._fit(points_w, w, offset + sign * probe_m * v, probe_iterations, max_nn_m, wide_first=False)
                     for sign in (1.0, -1.0)]  # fmt: skip
             if ends[0] is not None and ends[1] is not None:
                 gap = abs(float((ends[0][0] - ends[1][0]) @ v))
@@ -154,7 +156,10 @@ class StructureLayer:
             wn = n * weights[ok, None]
             w, v = np.linalg.eigh(wn.T @ n)
             keep = w > 1e-3 * max(w[-1], 1e-12)  # no step along directions no surface constrains
-            offset = offset + (v[:, keep] / w[keep]) @ (v[:, keep].T @ (wn.T @ r))
+            step = (v[:, keep] / w[keep]) @ (v[:, keep].T @ (wn.T @ r))
+            offset = offset + step
+            if float(step @ step) < 1e-6:  # converged (< 1 mm): the same neighbours again
+                break
         return offset, v, w / max(float(weights[ok].sum()), 1e-12)
 
     def _on_surface(self, pts: np.ndarray, bound: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
