@@ -95,7 +95,7 @@ class NavigationConfig:
     structure_min_overlap: float = 0.5  # fraction that must land on the surface after the fit, else skipped
     # a frame with structure but no matched object corrects position and velocity only: a translation
     # fit over points spread across the view says little about the attitude, and letting it tilt the
-    # filter cost room 0 of the benchmark 0.13 -> 0.21 m (docs/navigation.md "Structure")
+    # filter cost room 0 of the benchmark 0.134 -> 0.230 m, oracle (docs/navigation.md "Structure")
     structure_alone_corrects_attitude: bool = False
     structure_voxel_m: float = 0.05  # the map's structure points averaged per voxel
     structure_normal_k: int = 20  # neighbours of a map point for its normal

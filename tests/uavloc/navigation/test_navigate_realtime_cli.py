@@ -16,6 +16,8 @@ from uavloc.geometry import invert, matrix_to_quat
 from uavloc.imu.euroc import GroundTruth, write_euroc_groundtruth, write_euroc_imu
 from uavloc.imu.synthetic import Trajectory, synthesize_imu
 from uavloc.instseg.rgbd_io import read_poses
+from uavloc.navigation.frontend import SegmentFrontEnd, read_rgbd_sequence
+from uavloc.navigation.maps import SegmentMap
 from uavloc.navigation.synthetic_scene import T_BC_FORWARD
 
 
@@ -35,6 +37,10 @@ def test_navigate_realtime_from_rgbd_frames(models, tiny_indoor_root, tmp_path):
     rc = main(["build-map", "--frames", str(room / "room000_mapping"), "--segmenter", str(seg),
                "--descriptor", str(desc), "--out", str(tmp_path / "map.npz")])  # fmt: skip
     assert rc == 0
+    # the map records the segmenter's class names: the navigator finds its structure classes there
+    _, camera, _ = read_rgbd_sequence(room / "room000_mapping")
+    names = SegmentFrontEnd.from_onnx(str(seg), camera).class_names
+    assert names and SegmentMap.load(tmp_path / "map.npz").meta["class_names"] == list(names)
     t, _, T_wc = read_poses(room / "room000_mapping" / "poses.csv")  # 5 frames in 1 s (testing: 3)
     T_wb = T_wc @ invert(T_BC_FORWARD)
     imu, truth, _ = synthesize_imu(Trajectory(t, T_wb[:, :3, 3], matrix_to_quat(T_wb[:, :3, :3])), seed=0)
