@@ -83,9 +83,8 @@ class NavigationConfig:
     structure_sigma_m: float = 0.2  # offset noise along a direction as constrained as a compact object's
     structure_min_information: float = 0.01  # cap on how little a direction may be pinned (1/3 = isotropic)
     structure_max_points: int = 300  # frame points used in the fit (evenly strided subsample)
-    structure_max_range_m: float = (
-        5.0  # frame points farther (camera z) are left out: depth noise grows as z^2
-    )
+    # frame points farther (camera z) are left out: depth noise grows as z^2
+    structure_max_range_m: float = 5.0
     # depth noise of the sensor, sigma = k z^2 (m; structured light ~0.002): the fit weighs each point
     # by 1 / (sigma^2 + structure_voxel_m^2), so near surfaces count more than far, noisy ones
     structure_depth_noise_per_m2: float = 0.002

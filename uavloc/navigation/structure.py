@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from uavloc.segments.preprocess import segment_means
+
 from .maps import SegmentMap
 
 __all__ = ["StructureFit", "StructureLayer", "point_normals"]
@@ -80,11 +82,8 @@ class StructureLayer:
         seg = np.repeat(np.arange(len(global_map)), np.diff(global_map.offsets))
         pts = global_map.points[np.isin(global_map.labels[seg], np.asarray(labels, dtype=np.int64))]
         if len(pts) and voxel_m > 0:  # voxel means: overlapping segments repeat the same (noisy) surfaces
-            _, inv, count = np.unique(
-                np.floor(pts / voxel_m).astype(np.int64), axis=0, return_inverse=True, return_counts=True
-            )
-            inv = inv.reshape(-1)
-            pts = np.stack([np.bincount(inv, pts[:, a]) for a in range(3)], axis=1) / count[:, None]
+            cells, inv = np.unique(np.floor(pts / voxel_m).astype(np.int64), axis=0, return_inverse=True)
+            pts, _ = segment_means(pts, inv.reshape(-1), len(cells))
         if len(pts):  # only flat neighbourhoods carry a plane to fit to
             normals, flat = point_normals(pts, normal_k, max_curvature)
             pts, normals = pts[flat], normals[flat]
