@@ -183,3 +183,29 @@ def test_the_live_front_end_leaves_structure_undescribed():
     np.testing.assert_array_equal(segs.descriptors, [[1, 1, 1, 1], [0, 0, 0, 0]])
     only = front.stages(describe, skip_labels=[0, 1])[1]((frame, out))
     assert only.descriptors.shape == (2, 0) and calls == [1]
+
+
+@pytest.mark.parametrize("offset", [[0.1, 0.0, 0.0], [0.0, 0.0, 0.1], [0.08, -0.06, 0.05]])
+def test_real_kinect_depth_the_fit_undoes_a_shift(shared_data, offset):
+    """The real TUM frame (Kinect depth, its own noise): the map from even pixels, the frame from odd
+    ones moved by a known offset; the fit must move them back and say which directions it pinned."""
+    from datasets.segmap.rgbd import TUM_K, read_depth_png
+
+    depth = read_depth_png(shared_data / "rgbd_frames" / "TUM_depth.png")
+    K = np.asarray(TUM_K)
+    v, u = np.mgrid[0 : depth.shape[0], 0 : depth.shape[1]]
+    ok = (depth > 0) & (depth < 5.0)
+
+    def back_project(mask):
+        z = depth[mask]
+        return np.c_[(u[mask] - K[0, 2]) * z / K[0, 0], (v[mask] - K[1, 2]) * z / K[1, 1], z]
+
+    layer = StructureLayer(_map([(STRUCTURE, back_project(ok & (v % 2 == 0) & (u % 2 == 0)))]), (STRUCTURE,))
+    seen = back_project(ok & (v % 2 == 1) & (u % 2 == 1))
+    seen = seen[:: len(seen) // 300]
+    weights = 1.0 / ((0.002 * seen[:, 2] ** 2) ** 2 + 0.05**2)
+    fit = layer.align(seen + offset, iterations=4, max_nn_m=0.25, weights=weights, probe_iterations=2)
+    assert fit.overlap > 0.9
+    np.testing.assert_allclose(fit.offset, -np.asarray(offset), atol=0.01)
+    info = np.linalg.eigvalsh(3.0 * fit.information)
+    assert info[1] > 0.5  # at least two directions pinned by the scene's planes
