@@ -65,6 +65,9 @@ VARIANTS = {
         ["model.net.fpn_min_stride=4", "model.net.head_norm=batchnorm"],
     ),
     "mobileone_s1_fpn_bn": ("mobileone_s1_fpn", ["model.net.head_norm=batchnorm"]),
+    # twice the recipe's learning rate: the from-scratch lite model's val mAP still climbs at the
+    # last step, so at a fixed step budget a faster schedule may be what it lacks
+    "mobileone_s1_fpn_lr04": ("mobileone_s1_fpn", ["model.optimizer.lr=0.04"]),
 }
 
 

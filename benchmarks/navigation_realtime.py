@@ -138,12 +138,16 @@ def main() -> None:
         reuse,
         lambda: current[0].current_descriptor_rotation(),
         skip_labels=navigator().structure_labels,
+        segment_every=nav_config.segment_every,
+        reused_mask_erode_px=nav_config.reused_mask_erode_px,
     )  # structure is fitted, not described
     rows = []
     for _ in range(args.repeats):
         described[0] = 0
+        live.mask_counts.update(segmented=0, reused=0)
         res = run_realtime(navigator(), imu, t_imu, captured, stages, args.speed, args.worker_niceness,
-                           stage_workers=[args.segmenter_workers, 1])  # fmt: skip
+                           stage_workers=[args.segmenter_workers, 1],
+                           fill=live.fill_stage if nav_config.fill_dropped_frames else None)  # fmt: skip
         st = res.stats
         n_segments = int(sum(r["n_segments"] for r in res.diagnostics))
         lat, lag = st["latency_s"], st["imu_lag_s"]
@@ -153,11 +157,14 @@ def main() -> None:
                      " | ".join(f"{v:.1f}" for v in st["stage_ms"]),
                      " / ".join(f"{1000 * lat[k]:.0f}" for k in ("median", "p95", "max")),
                      " / ".join(f"{1000 * lag[k]:.1f}" for k in ("median", "p99", "max")), f"{rmse:.3f}",
-                     f"{n_segments / max(len(res.diagnostics), 1):.1f} / {described[0] / max(st['frames_processed'], 1):.1f}"])  # fmt: skip
+                     f"{n_segments / max(len(res.diagnostics), 1):.1f} / {described[0] / max(st['frames_processed'], 1):.1f}",
+                     f"{live.mask_counts['segmented']} / {live.mask_counts['reused']} / {st['frames_filled']}"])  # fmt: skip
     span = float(t_imu[-1] - t_imu[0])
     print(f"testing flight: {span:.1f} s, {len(captured)} frames at 30 Hz, IMU {len(t_imu)} samples at 200 Hz; "
           f"map {len(gmap)} segments; live segmenter {Path(graph).name}, pixel stride {args.pixel_stride}; "
-          f"descriptor reuse {reuse}")  # fmt: skip
+          f"descriptor reuse {reuse}; segmenter on 1 frame in {nav_config.segment_every}, frames it has "
+          f"no time for {'filled' if nav_config.fill_dropped_frames else 'dropped'} (reused structure "
+          f"masks eroded {nav_config.reused_mask_erode_px} px)")  # fmt: skip
     if not args.skip_sequential:
         print_table(
             "Sequential front end (every frame, 2 threads per model), ms per frame",
@@ -179,7 +186,7 @@ def main() -> None:
         ["frames offered", "processed", "processed Hz", "dropped", "stale", "updates accepted",
          "stage ms (segment | extract+describe)",
          "latency ms median / p95 / max", "IMU lag ms median / p99 / max", "pos RMSE m",
-         "segments / described per frame"],
+         "segments / described per frame", "segmented / masks reused / filled"],
         rows,
     )  # fmt: skip
 

@@ -225,9 +225,11 @@ def run_navigate(args: argparse.Namespace) -> int:
 
         describer = SegmentDescriber(args.descriptor, intra_op_threads=1)
         stages = front.stages(describer.describe, cfg.descriptor_reuse, nav.current_descriptor_rotation,
-                              skip_labels=nav.structure_labels)  # fmt: skip
+                              skip_labels=nav.structure_labels, segment_every=cfg.segment_every,
+                              reused_mask_erode_px=cfg.reused_mask_erode_px)  # fmt: skip
         res = run_realtime(nav, imu, t_imu, captured, stages, speed=args.speed,
-                           stage_workers=[args.segmenter_workers, 1])  # fmt: skip
+                           stage_workers=[args.segmenter_workers, 1],
+                           fill=front.fill_stage if cfg.fill_dropped_frames else None)  # fmt: skip
     else:
         res = run_navigation(nav, imu, t_imu, frames)
     summary = {"config": cfg.to_dict(), "stats": res.stats, "map_segments": len(gmap)}

@@ -99,6 +99,13 @@ class NavigationConfig:
     structure_voxel_m: float = 0.05  # the map's structure points averaged per voxel
     structure_normal_k: int = 20  # neighbours of a map point for its normal
     structure_max_curvature: float = 0.15  # flatter neighbourhoods only (surface variation; 1/3 = a blob)
+    # The live front end (run_realtime, `uavloc navigate --realtime`). fill_dropped_frames: a frame
+    # the segmenter has no time for is not dropped; it gets the last segmented frame's structure masks
+    # (eroded by reused_mask_erode_px) on its own depth, for the structure fit (run_realtime(fill=)).
+    # segment_every: the segmenter on one frame in that many, the same reuse on the others (1 = all).
+    fill_dropped_frames: bool = False
+    segment_every: int = 1
+    reused_mask_erode_px: int = 0
     # 2D point of PnP: "projected_centroid" (the observed centroid, consistent with the refined 3D
     # point) or "mask_centre" (the thesis: mask centre against the map centroid)
     pnp_image_point: str = "projected_centroid"
@@ -130,6 +137,11 @@ class NavigationConfig:
         if self.descriptor_frame not in DESCRIPTOR_FRAMES:
             raise ConfigError(
                 f"descriptor_frame={self.descriptor_frame!r}: choose one of {', '.join(DESCRIPTOR_FRAMES)}"
+            )
+        if int(self.segment_every) < 1 or int(self.reused_mask_erode_px) < 0:
+            raise ConfigError(
+                f"segment_every={self.segment_every}, reused_mask_erode_px={self.reused_mask_erode_px}: "
+                "need segment_every >= 1 (1 = every frame) and erosion >= 0 px"
             )
         if self.centroid_refinement not in ("nn", "none"):
             raise ConfigError(f"centroid_refinement={self.centroid_refinement!r}: choose 'nn' or 'none'")

@@ -12,13 +12,14 @@ mapping runs and for scoring). Masks come from the exported Mask R-CNN-lite
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from uavloc.errors import DataError
+from uavloc.errors import ConfigError, DataError
 from uavloc.geometry import PinholeCamera
 
 from .descriptor_reuse import DescriptorReuseConfig, ReusingDescriber
@@ -110,14 +111,31 @@ class SegmentFrontEnd:
     def stages(self, describe: Callable[[list[np.ndarray]], np.ndarray] | None = None,
                reuse: DescriptorReuseConfig | None = None,
                rotation: Callable[[], np.ndarray | None] | None = None,
-               skip_labels: Sequence[int] = ()) -> list[Callable]:  # fmt: skip
+               skip_labels: Sequence[int] = (), segment_every: int = 1,
+               reused_mask_erode_px: int = 0) -> list[Callable]:  # fmt: skip
         """The front end as two pipeline stages for ``realtime.run_realtime``: a ``CapturedFrame`` ->
         its masks (the segmenter), then masks + depth -> ``FrameSegments`` with descriptors
         (``reuse``: recent frames' descriptors kept for unchanged views, ``descriptor_reuse.py``;
         ``rotation``: the points' rotation before describing, ``Navigator.current_descriptor_rotation``;
         None describes camera-frame points; ``skip_labels``: classes left undescribed, zero rows, as
-        the navigator fits its structure classes instead of matching them, ``Navigator.structure_labels``)."""
+        the navigator fits its structure classes instead of matching them, ``Navigator.structure_labels``).
+
+        ``segment_every`` > 1 runs the segmenter on one frame in that many; the frames between reuse
+        its ``skip_labels`` masks, eroded by ``reused_mask_erode_px``, on their own depth, so they
+        give the structure fit (objects only come with the segmented frames). Why: the segmenter is
+        the one stage slower than the 33 ms frame interval on two cores, and a wall barely moves in
+        the image from one frame to the next (docs/navigation.md "Frames the segmenter has no time for").
+        After this call ``fill_stage`` is the same reuse as a stand-in first stage, for
+        ``run_realtime(fill=)``: there the segmenter takes every frame it has time for, and a frame it
+        would drop gets the walls of the last segmented one (needs ``skip_labels``)."""
         skip = np.asarray(skip_labels, dtype=np.int64)
+        reuse_masks = _StructureMaskReuse(self.masks, skip, segment_every, reused_mask_erode_px)
+        self.mask_counts = reuse_masks.counts
+
+        def fill(frame):  # run_realtime(fill=): a frame the segmenter is too busy for, walls only
+            return frame, reuse_masks.reused(frame.rgb.shape[:2])
+
+        self.fill_stage = fill
         describe_frame = None
         if describe is not None:
             describe_frame = ReusingDescriber(
@@ -125,7 +143,7 @@ class SegmentFrontEnd:
             )
 
         def segment(frame):
-            return frame, self.masks(frame.rgb)
+            return frame, reuse_masks(frame.rgb)
 
         def extract(item):
             frame, out = item
@@ -158,6 +176,69 @@ class SegmentFrontEnd:
             for s in segs:
                 s.extra["instance_id"] = int(np.asarray(ids)[s.instance])
         return frame_from_extracted(segs, t, T_wc)
+
+
+class _StructureMaskReuse:
+    """The segmenter on one frame in ``every``; on the others, its last output's structure masks.
+
+    Safe to call from several threads (``run_realtime``'s ``stage_workers``): the frame count and
+    the kept masks are behind a lock, the segmenter runs outside it."""
+
+    def __init__(self, masks: MaskSource, labels: np.ndarray, every: int, erode_px: int):
+        if int(every) < 1:
+            raise ConfigError(f"segment_every={every}: give 1 (every frame) or more")
+        if int(every) > 1 and len(labels) == 0:
+            raise ConfigError(
+                f"segment_every={every} reuses the structure masks between segmenter runs, but no "
+                "structure class is known (structure_classes / the map's class_names): set segment_every=1"
+            )
+        if int(erode_px) < 0:
+            raise ConfigError(f"reused_mask_erode_px={erode_px}: give 0 or more pixels")
+        self.masks, self.labels, self.every, self.erode_px = masks, labels, int(every), int(erode_px)
+        self.counts = {"segmented": 0, "reused": 0}
+        self._lock = threading.Lock()
+        self._n = 0
+        self._last: tuple | None = None  # the last segmenter output
+        self._kept: tuple | None = None  # its structure, eroded (made when first reused)
+
+    def __call__(self, rgb: np.ndarray) -> tuple:
+        with self._lock:
+            reuse = self._n % self.every != 0 and self._last is not None
+            self._n += 1
+        if reuse:
+            return self.reused(rgb.shape[:2])
+        out = self.masks(rgb)
+        with self._lock:
+            self._last, self._kept = out, None
+            self.counts["segmented"] += 1
+        return out
+
+    def reused(self, shape: tuple[int, int]) -> tuple:
+        """The last segmented frame's structure masks (none before the first, or of another size)."""
+        if len(self.labels) == 0:
+            raise ConfigError(
+                "reusing structure masks needs the structure classes (skip_labels / the map's class_names)"
+            )
+        with self._lock:
+            self.counts["reused"] += 1
+            if self._kept is None and self._last is not None:
+                self._kept = self._structure(self._last)
+            kept = self._kept
+        if kept is None or kept[0].shape[1:] != tuple(shape):
+            return np.zeros((0, *shape), bool), np.zeros(0, np.int64), np.zeros(0, np.float32)
+        return kept
+
+    def _structure(self, out: tuple) -> tuple:
+        """The structure instances of a segmenter output, masks eroded (the view moves a little)."""
+        masks, labels, scores = (np.asarray(x) for x in out[:3])
+        keep = np.isin(labels, self.labels)
+        masks = masks[keep]
+        if self.erode_px and len(masks):
+            import cv2
+
+            kernel = np.ones((2 * self.erode_px + 1, 2 * self.erode_px + 1), np.uint8)
+            masks = np.stack([cv2.erode(m.astype(np.uint8), kernel).astype(bool) for m in masks])
+        return masks, labels[keep], scores[keep]
 
 
 def load_rgbd(frame: RgbdFrame, depth_scale: float) -> tuple[np.ndarray, np.ndarray]:

@@ -61,11 +61,14 @@ class _NewestSlot:
         self._cond = threading.Condition()
         self.dropped = 0
 
-    def put(self, item) -> None:
+    def put(self, item):
+        """Holds ``item``; returns the item it replaced (``_EMPTY`` when none waited)."""
         with self._cond:
-            self.dropped += int(self._item is not _EMPTY)
+            replaced = self._item
+            self.dropped += int(replaced is not _EMPTY)
             self._item = item
             self._cond.notify()
+            return replaced
 
     def take(self, timeout: float):
         """The waiting item, or ``_EMPTY`` after ``timeout`` s without one."""
@@ -100,16 +103,18 @@ class _Item:
 
 
 class _Order:
-    """Shared by a stage's workers: the newest frame index taken; an older item is stale."""
+    """Shared by a stage's workers: the newest frame index taken; an older item is stale (``strict``;
+    otherwise every item is admitted, for a front end whose frames may overtake each other)."""
 
-    def __init__(self):
+    def __init__(self, strict: bool = True):
         self._lock = threading.Lock()
         self._newest = -1
         self.stale = 0
+        self.strict = strict
 
     def admit(self, index: int) -> bool:
         with self._lock:
-            if index < self._newest:
+            if self.strict and index < self._newest:
                 self.stale += 1
                 return False
             self._newest = index
@@ -170,6 +175,7 @@ def run_realtime(
     speed: float = 1.0,
     worker_niceness: int = 0,
     stage_workers: Sequence[int] | None = None,
+    fill: Stage | None = None,
 ) -> NavigationResult:
     """Replay ``imu`` (body frame, times ``t_imu`` s) and ``frames`` against the wall clock through
     the front-end ``stages`` (the first takes a :class:`CapturedFrame`, the last returns
@@ -181,9 +187,14 @@ def run_realtime(
     13-16 ms and cost 1-2 processed frames/s (``benchmarks/navigation_realtime.py --worker-niceness``),
     so it is off by default. ``stage_workers`` gives the threads of each stage (default one each; the
     stage's callable must then be safe to call from several threads, as an onnxruntime session is).
+    ``fill``: a cheap stand-in for the first stage, in its own thread, for the frames the first stage
+    is too busy to take (a newer frame arrived while one waited): its output joins the second
+    stage's input instead of the frame being dropped (``SegmentFrontEnd.stages``: the walls from the
+    last segmented frame's masks on this frame's depth). Frames then reach the filter out of order,
+    and ``DelayedFusion`` replays each at its capture time.
     ``stats`` adds
     ``frames_offered``, ``frames_processed``, ``frames_dropped``, ``frames_stale`` (overtaken between
-    stages), ``latency_s`` (capture -> update
+    stages), ``frames_filled`` (through ``fill``; its busy ms per frame in ``fill_ms``), ``latency_s`` (capture -> update
     applied: median, p95, max), ``imu_lag_s`` (sample time -> processed, in sensor seconds:
     median, p99, max), ``stage_ms`` (mean busy ms per frame of each stage) and ``processed_hz``.
     """
@@ -201,8 +212,9 @@ def run_realtime(
     first = _NewestSlot()
     links = [queue.Queue(maxsize=1) for _ in stages]  # stage k -> stage k+1; the last -> main thread
     stop = threading.Event()
-    orders = [None] + [_Order() for _ in stages[1:]]
-    last_order = _Order()  # the main thread applies frames in order too
+    strict = fill is None  # filled frames overtake the ones the first stage is still working on
+    orders = [None] + [_Order(strict) for _ in stages[1:]]
+    last_order = _Order(strict)  # the main thread applies frames in order too
     workers = [
         _Worker(
             fn,
@@ -216,6 +228,9 @@ def run_realtime(
         for k, fn in enumerate(stages)
         for w in range(counts[k])
     ]
+    overflow = _NewestSlot()  # frames the first stage was too busy to take, for ``fill``
+    if fill is not None:
+        workers.append(_Worker(fill, overflow.take, links[0], stop, "frontend-fill", worker_niceness))
     for w in workers:
         w.start()
     results = links[-1]
@@ -269,7 +284,9 @@ def run_realtime(
         while state["i"] < n:
             clock = now()
             while j < len(frames) and frames[j].t <= clock:
-                first.put(_Item(j, frames[j]))
+                replaced = first.put(_Item(j, frames[j]))
+                if fill is not None and replaced is not _EMPTY:
+                    overflow.put(replaced)
                 j += 1
             while True:  # every processed frame waiting
                 try:
@@ -297,12 +314,15 @@ def run_realtime(
     offered = j
     res.stats = {
         "wall_s": wall, "speed": float(speed), "imu_samples": n, "frames_offered": offered,
-        "frames_processed": len(rows), "frames_dropped": first.dropped,
+        "frames_processed": len(rows),
+        "frames_dropped": overflow.dropped if fill is not None else first.dropped,
+        "frames_filled": workers[-1].items if fill is not None else 0,
         "frames_stale": sum(o.stale for o in orders[1:]) + last_order.stale,
         "processed_hz": len(rows) / span if span > 0 else float("nan"),
         "latency_s": _quantiles(np.asarray(latencies), (50, 95, 100)),
         "imu_lag_s": _quantiles(lag, (50, 99, 100)),
         "stage_ms": _stage_ms(workers, counts),
+        "fill_ms": _stage_ms(workers[-1:], [1])[0] if fill is not None else float("nan"),
         "spd_repairs": navigator.ekf.spd_repairs, "replays": navigator.fusion.replays,
         "dropped_late": navigator.fusion.dropped_late,
     }  # fmt: skip

@@ -67,6 +67,14 @@ def test_navigate_realtime_from_rgbd_frames(models, tiny_indoor_root, tmp_path):
     assert rc == 0
     st2 = json.loads((tmp_path / "rt2" / "summary.json").read_text())["stats"]
     assert st2["frames_processed"] >= 1 and "frames_stale" in st2
+    # at 4x the segmenter has no time for some frames: they are filled with the walls, not dropped
+    rc = main([*common, "--descriptor", str(desc), "--realtime", "--speed", "4", "--set",
+               "fill_dropped_frames=true", "--out", str(tmp_path / "rt3")])  # fmt: skip
+    assert rc == 0
+    summary3 = json.loads((tmp_path / "rt3" / "summary.json").read_text())
+    st3 = summary3["stats"]
+    assert summary3["config"]["fill_dropped_frames"] is True and st3["frames_processed"] >= 1
+    assert st3["frames_processed"] + st3["frames_dropped"] <= len(t) and st3["frames_filled"] >= 0
     # --realtime needs the live front end's models; a worker count below 1 is refused
     assert main([*common, "--realtime", "--out", str(tmp_path / "x")]) == 2
     bad = [

@@ -111,6 +111,22 @@ def test_a_later_stage_drops_a_frame_overtaken_by_a_newer_one(flight):
     assert times == sorted(times) and len(set(times)) == len(times)
 
 
+def test_frames_the_slow_stage_has_no_time_for_go_through_the_fill_stage(flight):
+    """An 80 ms first stage against a frame every 17 ms (2x replay) with a 2 ms stand-in for it:
+    the frames it would drop take the stand-in, so nearly every frame reaches the filter, some
+    overtaking an older one that the filter then takes by replay."""
+    res = run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames,
+                       [_sleeping(0.08), _sleeping(0.002)], speed=2.0, fill=_sleeping(0.002))  # fmt: skip
+    st = res.stats
+    n = len(flight.frames)
+    assert st["frames_processed"] >= n - 4 and st["frames_dropped"] <= 3  # <= 3 in flight at the end
+    assert st["frames_filled"] > 0.6 * n and st["frames_stale"] == 0 and 2 <= st["fill_ms"] < 80
+    times = [r["t"] for r in res.diagnostics]
+    assert len(set(times)) == len(times) and times != sorted(times)  # each once, some out of order
+    err = trajectory_errors(flight.t_imu, res.p, res.q, flight.truth)["position_rmse_m"]
+    assert err < 0.3 and st["spd_repairs"] == 0
+
+
 def test_a_failing_stage_raises_in_the_caller(flight):
     def broken(frame):
         raise ValueError("segmenter exploded")

@@ -209,3 +209,53 @@ def test_real_kinect_depth_the_fit_undoes_a_shift(shared_data, offset):
     np.testing.assert_allclose(fit.offset, -np.asarray(offset), atol=0.01)
     info = np.linalg.eigvalsh(3.0 * fit.information)
     assert info[1] > 0.5  # at least two directions pinned by the scene's planes
+
+
+def test_between_segmenter_runs_the_structure_masks_are_reused_on_new_depth():
+    """segment_every=2: the segmenter sees frames 0 and 2; frames 1 and 3 get frame 0's / 2's wall
+    mask, eroded, on their own depth, and no object."""
+    from uavloc.geometry import PinholeCamera
+    from uavloc.navigation.frontend import SegmentFrontEnd
+    from uavloc.navigation.realtime import CapturedFrame
+
+    camera = PinholeCamera(160, 120, 100.0, 100.0, 80.0, 60.0)
+    masks = np.zeros((2, 120, 160), bool)
+    masks[0, 10:50, 10:50], masks[1, 60:110, 60:150] = True, True
+    seen = []
+
+    def segmenter(rgb):
+        seen.append(int(rgb[0, 0, 0]))
+        return masks, np.array([0, 1]), np.array([0.9, 0.8])
+
+    front = SegmentFrontEnd(segmenter, camera, {"min_points": 10, "pixel_stride": 1, "voxel_m": 0.0},
+                            class_names=["Box", "Building"])  # fmt: skip
+    segment, extract = front.stages(None, skip_labels=[1], segment_every=2, reused_mask_erode_px=4)
+    out = []
+    for k in range(4):
+        frame = CapturedFrame(k / 30, np.full((120, 160, 3), k, np.uint8), np.full((120, 160), 2.0 + k))
+        out.append(extract(segment(frame)))
+    assert seen == [0, 2] and front.mask_counts == {"segmented": 2, "reused": 2}
+    for k in (0, 2):
+        assert list(out[k].labels) == [0, 1]
+    for k in (1, 3):
+        assert list(out[k].labels) == [1]
+        pts = out[k].points
+        np.testing.assert_allclose(pts[:, 2], 2.0 + k)  # this frame's depth
+        u = np.round(pts[:, 0] / pts[:, 2] * 100.0 + 80.0).astype(int)
+        v = np.round(pts[:, 1] / pts[:, 2] * 100.0 + 60.0).astype(int)
+        assert (u.min(), u.max(), v.min(), v.max()) == (64, 145, 64, 105)  # 4 px in from each edge
+        assert len(pts) == (145 - 64 + 1) * (105 - 64 + 1)
+    # the stand-in for frames the segmenter has no time for: nothing before the first segmented
+    # frame, then that frame's walls
+    segment, extract = front.stages(None, skip_labels=[1])
+    frame = CapturedFrame(0.0, np.zeros((120, 160, 3), np.uint8), np.full((120, 160), 2.0))
+    assert len(extract(front.fill_stage(frame))) == 0
+    assert list(extract(segment(frame)).labels) == [0, 1]
+    assert list(extract(front.fill_stage(frame)).labels) == [1]
+    with pytest.raises(ConfigError, match="no structure class"):
+        front.stages(None, skip_labels=[], segment_every=2)
+    with pytest.raises(ConfigError, match="structure classes"):
+        front.stages(None, skip_labels=[])
+        front.fill_stage(frame)
+    with pytest.raises(ConfigError, match="segment_every"):
+        NavigationConfig(segment_every=0)
