@@ -170,6 +170,19 @@ def describe(frames, kind, frame_kind: str = "world"):
             f.descriptors = kind.describe(f.segments(descriptor_rotation(frame_kind, f.T_wc)))
 
 
+def _thin_objects(frames: list, every: int, between: str) -> list:
+    """Objects on one frame in ``every``; the frames between keep only their structure segments
+    (``walls``, what the live loop's fill stage gives them) or are left out (``drop``)."""
+    labels = NavigationConfig().structure_ids(CLASSES)
+    out = []
+    for k, f in enumerate(frames):
+        if k % every == 0:
+            out.append(f)
+        elif between == "walls":
+            out.append(f.subset(np.isin(f.labels, labels)))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_room_args(ap)
@@ -190,6 +203,14 @@ def main() -> None:
         help="orientation of the points SegMap sees (NavigationConfig.descriptor_frame)",
     )  # fmt: skip
     ap.add_argument("--refine-iterations", type=int, help="centroid fit iterations (default: the config's)")
+    ap.add_argument(
+        "--objects-every", type=int, default=1,
+        help="keep the objects on one frame in N only, as a segmenter on 1 frame in N (live: fill_dropped_frames)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--between", choices=["walls", "drop"], default="walls",
+        help="--objects-every: the frames between keep their structure segments (walls) or are left out (drop)",
+    )  # fmt: skip
     args = ap.parse_args()
     print(f"machine: {machine()}")
     mapping, testing, camera, front_s = room_segments(args)
@@ -208,6 +229,9 @@ def main() -> None:
         print(f"EuRoC IMU + ground truth of the testing flight: {out}")
     for f in testing:
         f.T_wc = None  # the navigator must not see the poses
+    if args.objects_every > 1:
+        testing = _thin_objects(testing, args.objects_every, args.between)
+        print(f"objects on 1 frame in {args.objects_every}; the frames between: {args.between}")
     print(f"mapping: {len(mapping)} frames, {sum(len(f) for f in mapping)} segments; testing: {len(testing)} frames, "
           f"{np.mean([len(f) for f in testing]):.1f} segments/frame; IMU {len(imu)} samples")  # fmt: skip
     kinds: dict[str, object] = {"oracle": "oracle", "eigen": "eigen"}

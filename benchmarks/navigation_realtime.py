@@ -39,6 +39,7 @@ from uavloc.navigation.config import NavigationConfig  # noqa: E402
 from uavloc.navigation.evaluation import dead_reckoning, trajectory_errors  # noqa: E402
 from uavloc.navigation.frontend import SegmentFrontEnd, load_rgbd, read_rgbd_sequence  # noqa: E402
 from uavloc.navigation.maps import build_global_map, descriptor_rotation  # noqa: E402
+from uavloc.navigation.outputs import write_run  # noqa: E402
 from uavloc.navigation.pipeline import Navigator, run_navigation  # noqa: E402
 from uavloc.navigation.realtime import CapturedFrame, run_realtime  # noqa: E402
 from uavloc.navigation.synthetic_scene import T_BC_FORWARD  # noqa: E402
@@ -80,6 +81,7 @@ def main() -> None:
         "--descriptor-reuse", action="store_true",
         help="reuse recent descriptors of unchanged views (NavigationConfig.descriptor_reuse, off by default)",
     )  # fmt: skip
+    ap.add_argument("--runs-out", help="write each real-time run (trajectory, diagnostics) to DIR/run<k>")
     args = ap.parse_args()
     if not args.maskrcnn:
         ap.error("--maskrcnn is required (the live loop needs a segmenter)")
@@ -152,6 +154,8 @@ def main() -> None:
         n_segments = int(sum(r["n_segments"] for r in res.diagnostics))
         lat, lag = st["latency_s"], st["imu_lag_s"]
         rmse = trajectory_errors(t_imu, res.p, res.q, truth)["position_rmse_m"]
+        if args.runs_out:
+            write_run(Path(args.runs_out) / f"run{len(rows)}", res, 0, {"stats": st, "position_rmse_m": rmse})
         rows.append([st["frames_offered"], st["frames_processed"], f"{st['processed_hz']:.1f}", st["frames_dropped"],
                      st["frames_stale"], int(sum(bool(r["accepted"]) for r in res.diagnostics)),
                      " | ".join(f"{v:.1f}" for v in st["stage_ms"]),

@@ -13,6 +13,9 @@ alternate frames, so a segmenter slower than the frame interval still sees every
 cores allow. Frames then stay in order: a later stage drops an item older than one it has already
 taken (``frames_stale``), as a camera driver would drop a late frame.
 A processed frame enters the filter at its capture time through ``DelayedFusion``'s replay.
+With a ``fill`` stage, a frame that would be dropped takes that cheap stand-in for the first stage
+instead (the walls from the last segmented frame's masks), so every frame is used; such frames
+overtake older ones, and the order checks are off.
 
 What counts as keeping up: every IMU sample processed within a few ms of its time (``imu_lag_s``),
 and a bounded frame latency (capture -> update) with frames dropped rather than queued.
