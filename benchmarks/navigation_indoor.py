@@ -170,10 +170,10 @@ def describe(frames, kind, frame_kind: str = "world"):
             f.descriptors = kind.describe(f.segments(descriptor_rotation(frame_kind, f.T_wc)))
 
 
-def _thin_objects(frames: list, every: int, between: str) -> list:
+def _thin_objects(frames: list, every: int, between: str, labels: tuple[int, ...]) -> list:
     """Objects on one frame in ``every``; the frames between keep only their structure segments
-    (``walls``, what the live loop's fill stage gives them) or are left out (``drop``)."""
-    labels = NavigationConfig().structure_ids(CLASSES)
+    (class ids ``labels``: ``walls``, what the live loop's fill stage gives them) or are left out
+    (``drop``)."""
     out = []
     for k, f in enumerate(frames):
         if k % every == 0:
@@ -230,7 +230,8 @@ def main() -> None:
     for f in testing:
         f.T_wc = None  # the navigator must not see the poses
     if args.objects_every > 1:
-        testing = _thin_objects(testing, args.objects_every, args.between)
+        labels = with_nav_set(NavigationConfig(), args).structure_ids(CLASSES)  # the run's classes
+        testing = _thin_objects(testing, args.objects_every, args.between, labels)
         print(f"objects on 1 frame in {args.objects_every}; the frames between: {args.between}")
     print(f"mapping: {len(mapping)} frames, {sum(len(f) for f in mapping)} segments; testing: {len(testing)} frames, "
           f"{np.mean([len(f) for f in testing]):.1f} segments/frame; IMU {len(imu)} samples")  # fmt: skip
