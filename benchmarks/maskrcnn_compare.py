@@ -5,6 +5,7 @@
     python benchmarks/maskrcnn_compare.py --stage report     # score + latency of finished runs
     python benchmarks/maskrcnn_compare.py --stage train --backbones mobileone_s0_fpn_p2   # a named variant (+ P2 level)
     python benchmarks/maskrcnn_compare.py --stage latency --backbones mobileone_s0_fpn_p2_wide resnet50_fpn
+    python benchmarks/maskrcnn_compare.py --stage speed --backbones mobileone_s1_fpn resnet50_fpn   # s per step
 
 Stages: ``data`` writes the synthetic indoor rooms (`datasets.synth.indoor`) at ``--width x
 --height``; ``train`` runs ``python -m train experiment=maskrcnn_synth`` once per backbone with the
@@ -14,6 +15,8 @@ box head 1024, four 256-channel mask convs; the lite ones with the config's lite
 segm/bbox mAP on the test rooms with pycocotools (the export parity by mAP), and times the ONNX
 graph on the CPU at 640x480 (a re-export of the same weights with ``min_size 480, max_size 640``,
 and with ``--graph-score-thresh 0.5`` the runtime's score cut inside the graph, for every model).
+``speed`` times training steps (data loading, forward, backward, SGD step) of each model in turn
+on this machine, so that an equal wall-clock budget can be turned into epochs per model.
 The goal of issue 8: lite segm mAP >= 90% of the reference at <= 1/3 of its ONNX CPU latency.
 """
 
@@ -230,6 +233,82 @@ def _latencies(paths: dict[str, Path], a) -> dict[str, dict[str, float]]:
                    "graph_detections": graph_dets[name]} for name in paths}  # fmt: skip
 
 
+def _speed_setup(a, backbone: str):
+    """The model, its SGD optimizer and an endless iterator over the training batches of one run."""
+    import itertools
+
+    import torch
+    from hydra import compose, initialize_config_dir
+    from hydra.utils import instantiate
+
+    from train.run import build_datamodule
+
+    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base="1.3"):
+        cfg = compose(
+            "train", overrides=["experiment=maskrcnn_synth", *_data_args(a), *_model_args(a, backbone)]
+        )
+    datamodule = build_datamodule(cfg)
+    datamodule.setup("fit")
+    task = instantiate(cfg.model, _convert_="all")
+    task.net.train()
+    params = [p for p in task.parameters() if p.requires_grad]
+    optimizer = torch.optim.SGD(
+        params, lr=1e-4, momentum=0.9, weight_decay=float(cfg.model.optimizer.weight_decay)
+    )
+    batches = itertools.cycle(datamodule.train_dataloader())
+    return task, params, optimizer, batches, float(cfg.trainer.gradient_clip_val)
+
+
+def stage_speed(a) -> None:
+    """Seconds per training step of each model, timed in turn (rounds of ``--speed-steps`` steps each,
+    a few warm-up steps first), so that the box's drift hits every model alike. A small lr keeps the
+    from-scratch models out of the loss spikes; the cost of a step does not depend on it."""
+    import torch
+
+    from train.tasks.instseg import _targets_for_model
+
+    torch.manual_seed(a.seed)
+    runs = {b: _speed_setup(a, b) for b in a.backbones}
+
+    def steps(name: str, n: int) -> float:
+        task, params, optimizer, batches, clip = runs[name]
+        start = time.perf_counter()
+        for _ in range(n):
+            images, targets = next(batches)
+            loss = sum(task.net(images, _targets_for_model(targets)).values())
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, clip)
+            optimizer.step()
+        return time.perf_counter() - start
+
+    for name in runs:
+        steps(name, 3)  # warm-up: allocator, first-call paths
+    seconds: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(a.speed_rounds):
+        for name in runs:
+            seconds[name].append(steps(name, a.speed_steps) / a.speed_steps)
+    ref = float(np.median(seconds[REFERENCE])) if REFERENCE in seconds else None
+    rows = []
+    for name, values in seconds.items():
+        s = float(np.median(values))
+        ratio = (ref / s) if ref else float("nan")
+        rows.append([name, s, min(values), max(values), ratio, a.epochs * ratio])
+    print_table(
+        f"Mask R-CNN training step (batch {a.batch}, {a.width}x{a.height}, data loading included), "
+        f"median of {a.speed_rounds} rounds of {a.speed_steps} steps, {torch.get_num_threads()} thread(s); {machine()}",
+        [
+            "backbone",
+            "s / step",
+            "min",
+            "max",
+            f"steps per {REFERENCE} step",
+            f"epochs in {REFERENCE}'s {a.epochs}-epoch time",
+        ],
+        rows,
+    )
+
+
 def stage_latency(a) -> None:
     """ONNX latency at 640x480 only, from each run's latest checkpoint (a run still training counts)."""
     from train.checkpoint import load_task
@@ -310,7 +389,7 @@ def stage_report(a) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--stage", choices=["data", "train", "report", "latency", "all"], default="all")
+    p.add_argument("--stage", choices=["data", "train", "report", "latency", "speed", "all"], default="all")
     p.add_argument(
         "--backbones", nargs="+", help=f"backbones or named variants ({', '.join(VARIANTS)})",
         default=["mobilenet_v3_large_fpn", "mobileone_s0_fpn", REFERENCE],
@@ -346,6 +425,8 @@ def main() -> None:
     p.add_argument(
         "--max-time", default="", help="equal wall budget DD:HH:MM:SS, trained in parallel (else --epochs)"
     )
+    p.add_argument("--speed-steps", type=int, default=10, help="--stage speed: steps per round")
+    p.add_argument("--speed-rounds", type=int, default=3, help="--stage speed: rounds per model")
     a = p.parse_args()
     if a.stage in ("data", "all"):
         stage_data(a)
@@ -355,6 +436,8 @@ def main() -> None:
         stage_report(a)
     if a.stage == "latency":
         stage_latency(a)
+    if a.stage == "speed":
+        stage_speed(a)
 
 
 if __name__ == "__main__":

@@ -14,6 +14,9 @@ Layout (paper Sec. 3, Fig. 5):
   the token grid, concatenating it with the tokens and projecting back to the embedding (residual);
   transformer -> CNN by a 1x1 conv (+BN, ReLU) of the token map to the stage's channels, upsampled
   to its size and added element-wise. ``fib=False`` (Table 6 ablation) runs the branches apart.
+  ``fib_gate_init`` (not in the paper; off by default) scales that addition by a learned per-channel
+  gate started at the given value (CaiT's LayerScale): at 0 the network starts as the two branches
+  apart (the other direction is zero-initialised already) and learns how much the tokens add.
 * ACFB (Sec. 3.6, Fig. 9): spatial attention ``sigmoid(conv([mean_c, max_c]))`` on the CNN map, SE
   channel attention on the token map, both globally pooled and concatenated. ``acfb=False`` (Table 6
   ablation) concatenates the pooled maps without the attention.
@@ -118,9 +121,14 @@ class FIB(nn.Module):
     construction so that the graph has static pooling/upsampling factors (ONNX-friendly).
     """
 
-    def __init__(self, channels: int, dim: int, ratio: float = 1.0):
+    def __init__(self, channels: int, dim: int, ratio: float = 1.0, gate_init: float | None = None):
         super().__init__()
         self.ratio = float(ratio)
+        # Without a gate, the random token map is added at full strength from the first step, on top
+        # of bottlenecks that start as the identity (zero-init last BN).
+        self.gate = (
+            nn.Parameter(torch.full((1, channels, 1, 1), float(gate_init))) if gate_init is not None else None
+        )
         self.cnn_norm = nn.LayerNorm(channels)
         self.to_tokens = nn.Linear(dim + channels, dim)  # concatenation -> embedding
         self.to_cnn = nn.Sequential(
@@ -143,7 +151,8 @@ class FIB(nn.Module):
         h, w = grid
         # transformer -> CNN: token map, 1x1 conv to the channels, upsampled, added.
         tmap = z.transpose(1, 2).reshape(z.shape[0], z.shape[2], h, w)
-        x_new = x + self._resize(self.to_cnn(tmap), self.ratio)
+        injected = self._resize(self.to_cnn(tmap), self.ratio)
+        x_new = x + (injected if self.gate is None else self.gate * injected)
         # CNN -> transformer: pooled to the token grid (upsampled when coarser), concatenated.
         local = self.cnn_norm(self._resize(x, 1.0 / self.ratio).flatten(2).transpose(1, 2))
         z_new = z + self.to_tokens(torch.cat([z, local], dim=-1))
@@ -270,6 +279,7 @@ class LandNet(PoseRegressorMixin, nn.Module):
         patch_size: int = 4,
         fib: bool = True,
         acfb: bool = True,
+        fib_gate_init: float | None = None,
         head_hidden: int = 1024,
         dropout: float = 0.1,
         attn_dropout: float = 0.0,
@@ -296,6 +306,7 @@ class LandNet(PoseRegressorMixin, nn.Module):
             "name": "landnet", "image_size": list(self.image_size), "stem_channels": stem_channels,
             "stage_widths": widths, "stage_blocks": list(stage_blocks), "embed_dim": embed_dim,
             "num_heads": num_heads, "vit_depths": list(vit_depths), "fib": bool(fib), "acfb": bool(acfb),
+            "fib_gate_init": fib_gate_init,
         }  # fmt: skip
         self.runway = dict(runway or {})
         self.fib_enabled = bool(fib)
@@ -326,7 +337,9 @@ class LandNet(PoseRegressorMixin, nn.Module):
         )
         token_stride = 4 * patch_size
         ratios = [token_stride / (4 * 2**i) for i in range(4)]  # stage strides 4, 8, 16, 32
-        self.fibs = nn.ModuleList(FIB(c, embed_dim, r) for c, r in zip(outs, ratios)) if fib else None
+        self.fibs = (
+            nn.ModuleList(FIB(c, embed_dim, r, fib_gate_init) for c, r in zip(outs, ratios)) if fib else None
+        )
         self.vit_norm = nn.LayerNorm(embed_dim)
         self.fusion = ACFB(outs[-1], embed_dim, attention=acfb)
         self.position_head = mlp_head(self.fusion.out_dim, head_hidden, 3, dropout)

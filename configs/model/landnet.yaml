@@ -20,6 +20,9 @@ net:
   # Table 6 ablations: fib=false runs the branches apart, acfb=false fuses without attention.
   fib: true
   acfb: true
+  # Not in the paper: a learned per-channel gate on the FIB's tokens -> CNN addition, started at this
+  # value (0: the branches start apart and learn to mix; null: no gate, the paper's FIB).
+  fib_gate_init: null
   head_hidden: 1024
   dropout: 0.1
   attn_dropout: 0.0

@@ -97,6 +97,25 @@ def test_without_fib_the_branches_are_independent():
     assert sum(p.numel() for p in with_fib.parameters()) > sum(p.numel() for p in net.parameters())
 
 
+def test_fib_gate_at_zero_starts_the_branches_apart_and_learns():
+    gated = _tiny(fib_gate_init=0.0)
+    x = torch.randn(2, 3, 64, 64)
+    cnn_part = gated.features(x)[:, : gated.fusion.out_dim - gated.patch_embed.out_channels].sum()
+    g_patch, g_gate = torch.autograd.grad(cnn_part, [gated.patch_embed.weight, gated.fibs[0].gate])
+    assert g_patch.abs().sum() == 0  # at init the CNN features do not see the ViT
+    assert g_gate.abs().sum() > 0  # ... and the gate gets a gradient to open
+    plain = _tiny()  # the paper's FIB: no gate parameters, the token map added in full
+    assert all(f.gate is None for f in plain.fibs)
+    n_gates = sum(f.gate.numel() for f in gated.fibs)
+    assert sum(p.numel() for p in gated.parameters()) == sum(p.numel() for p in plain.parameters()) + n_gates
+    with torch.no_grad():
+        for fib in gated.fibs:
+            fib.gate.fill_(1.0)
+    gated.load_state_dict(plain.state_dict(), strict=False)  # same weights, gates open
+    gated.eval(), plain.eval()
+    assert torch.allclose(gated(x)["position"], plain(x)["position"], atol=1e-5)
+
+
 def test_table5_sizes_grow():
     sizes = [sum(p.numel() for p in LandNet(image_size=(64, 64), embed_dim=e, num_heads=h, head_hidden=32, stage_blocks=(1, 1, 1, 1)).parameters()) for e, h in ((384, 6), (576, 9), (768, 12))]  # fmt: skip
     assert sizes[0] < sizes[1] < sizes[2]
