@@ -8,7 +8,8 @@ CPU-sized image and network, the same epochs/batch/lr for all, then prints the o
     nice -n 10 .venv/bin/python benchmarks/landnet_compare.py --epochs 4 --parallel 2
 
 Methods: LandNet (FIB + ACFB), LandNet w/o FIB, LandNet w/o ACFB (experiments landnet_synth*),
-PoseNet (ResNet-18, experiment posenet_synth). Each run is a subprocess with OMP_NUM_THREADS=1;
+PoseNet (ResNet-18, experiment posenet_synth); and our variant LandNet with a gated FIB
+(landnet_synth_fib_gate, not in the default list). Each run is a subprocess with OMP_NUM_THREADS=1;
 ``--parallel 2`` runs two at once (one per core). Results: logs/train/bench_<experiment>/ (metrics,
 landnet_results.md, trajectory plots) and the combined tables in logs/benchmarks/landnet_compare.md.
 """
@@ -34,8 +35,10 @@ METHODS = {
     "landnet_synth": "LandNet",
     "landnet_synth_no_fib": "LandNet w/o FIB",
     "landnet_synth_no_acfb": "LandNet w/o ACFB",
+    "landnet_synth_fib_gate": "LandNet, gated FIB",
     "posenet_synth": "PoseNet (ResNet-18)",
 }
+PAPER_METHODS = [m for m in METHODS if m != "landnet_synth_fib_gate"]  # the default run: Tables 3/6
 
 
 def command(experiment: str, args: argparse.Namespace) -> list[str]:
@@ -60,7 +63,7 @@ def command(experiment: str, args: argparse.Namespace) -> list[str]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--methods", default=",".join(METHODS), help="experiments to run (comma-separated)")
+    ap.add_argument("--methods", default=",".join(PAPER_METHODS), help="experiments to run (comma-separated)")
     ap.add_argument("--image-size", type=int, nargs=2, default=(64, 96), metavar=("H", "W"))
     ap.add_argument("--epochs", type=int, default=4)
     ap.add_argument("--max-minutes", type=int, default=12, help="wall-clock cap per run (Lightning max_time)")
