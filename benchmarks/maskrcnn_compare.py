@@ -6,6 +6,8 @@
     python benchmarks/maskrcnn_compare.py --stage train --backbones mobileone_s0_fpn_p2   # a named variant (+ P2 level)
     python benchmarks/maskrcnn_compare.py --stage latency --backbones mobileone_s0_fpn_p2_wide resnet50_fpn
     python benchmarks/maskrcnn_compare.py --stage speed --backbones mobileone_s1_fpn resnet50_fpn   # s per step
+    python benchmarks/maskrcnn_compare.py --stage data --data data/bench/indoor_160_seed1 --rooms 6 --data-seed 1
+    python benchmarks/maskrcnn_compare.py --stage heldout --heldout data/bench/indoor_160_seed1 --backbones ...
 
 Stages: ``data`` writes the synthetic indoor rooms (`datasets.synth.indoor`) at ``--width x
 --height``; ``train`` runs ``python -m train experiment=maskrcnn_synth`` once per backbone with the
@@ -15,7 +17,8 @@ box head 1024, four 256-channel mask convs; the lite ones with the config's lite
 segm/bbox mAP on the test rooms with pycocotools (the export parity by mAP), and times the ONNX
 graph on the CPU at 640x480 (a re-export of the same weights with ``min_size 480, max_size 640``,
 and with ``--graph-score-thresh 0.5`` the runtime's score cut inside the graph, for every model).
-``speed`` times training steps (data loading, forward, backward, SGD step) of each model in turn
+``heldout`` scores the report's ONNX graphs on every image of another data folder (rooms of
+another generator seed, which neither training nor checkpoint selection saw). ``speed`` times training steps (data loading, forward, backward, SGD step) of each model in turn
 on this machine, so that an equal wall-clock budget can be turned into epochs per model.
 The goal of issue 8: lite segm mAP >= 90% of the reference at <= 1/3 of its ONNX CPU latency.
 """
@@ -120,7 +123,7 @@ def stage_data(a) -> None:
 
     f = a.width * 386.0 / 640
     cfg = IndoorConfig(rooms=a.rooms, width=a.width, height=a.height, fx=f, fy=f, mapping_seconds=a.seconds,
-                       min_mask_pixels=max(20, int(80 * a.width / 640)))  # fmt: skip
+                       min_mask_pixels=max(20, int(80 * a.width / 640)), seed=a.data_seed)  # fmt: skip
     start = time.perf_counter()
     write_indoor_dataset(a.data, cfg)
     print(f"data: {a.data} in {time.perf_counter() - start:.0f} s")
@@ -170,25 +173,79 @@ def stage_train(a) -> None:
         print(f"{backbone}: done, test segm mAP {metrics['metrics'].get('test/segm_mAP')}")
 
 
-def onnx_map(onnx_path: Path, data: str | Path) -> dict[str, float]:
-    """segm/bbox mAP of the ONNX model (the runtime segmenter) on the test split of ``data``."""
+def onnx_map(onnx_path: Path, data: str | Path, heldout: bool = False) -> dict[str, float]:
+    """segm/bbox mAP of the ONNX model (the runtime segmenter) on the test split of ``data`` (every
+    image of it with ``heldout``); with ``heldout`` also ``segm_mAP/<room>`` per room (sequence)."""
     from datasets.instseg.coco_eval import coco_map, predictions_to_coco
     from datasets.instseg.datamodule import InstanceSegDataModule
     from uavloc.instseg.rgbd_io import read_rgb
     from uavloc.instseg.segmenter import InstanceSegmenter
 
-    dm = InstanceSegDataModule(annotations=f"{data}/annotations.json", split="test", num_workers=0)
+    annotations = f"{data}/annotations.json"
+    dm = InstanceSegDataModule(annotations=annotations, test_annotations=annotations if heldout else None,
+                               split="test", num_workers=0)  # fmt: skip
     dm.setup()
     coco, indices = dm.coco("test"), dm._split["test"]
     seg = InstanceSegmenter(onnx_path, score_threshold=None)
-    results, images = [], []
+    results: dict[str, list] = {}
+    images: dict[str, list[int]] = {}
     for i in indices:
         rec = coco.images[int(i)]
         det = seg(read_rgb(rec.path))
-        results += predictions_to_coco(rec.image_id, det.boxes, det.labels + 1, det.scores, det.masks,
-                                       coco.category_ids)  # fmt: skip
-        images.append(rec.image_id)
-    return coco_map(coco.ground_truth(images), results)
+        results.setdefault(rec.group, []).extend(
+            predictions_to_coco(
+                rec.image_id, det.boxes, det.labels + 1, det.scores, det.masks, coco.category_ids
+            )
+        )
+        images.setdefault(rec.group, []).append(rec.image_id)
+    every = [r for group in results.values() for r in group]
+    metrics = coco_map(coco.ground_truth([i for ids in images.values() for i in ids]), every)
+    if heldout:
+        for group in sorted(images):
+            metrics[f"segm_mAP/{group}"] = coco_map(coco.ground_truth(images[group]), results[group])[
+                "segm_mAP"
+            ]
+    return metrics
+
+
+def stage_heldout(a) -> None:
+    """The report's ONNX graphs (``--stage report`` first) scored on every image of ``--heldout``:
+    rooms none of the models saw, neither in training nor in checkpoint selection (e.g. written by
+    ``--stage data --data-seed 1``). One 40-frame test room decides by about a hundredth (the seed
+    spread); more rooms tell models apart, and the per-room column shows the spread."""
+    graphs = {b: Path(a.logs) / "export" / f"bench_{b}.onnx" for b in a.backbones}
+    for item in a.graphs:  # graphs of other --logs folders (e.g. longer runs), as NAME=PATH
+        name, _, path = item.partition("=")
+        graphs[name] = Path(path)
+    summary = {}
+    for name, onnx_path in graphs.items():
+        if not onnx_path.is_file():
+            print(f"{name}: {onnx_path} missing; run --stage report first")
+            continue
+        summary[name] = onnx_map(onnx_path, a.heldout, heldout=True)
+    if not summary:
+        return
+    rooms = sorted(k.split("/", 1)[1] for k in next(iter(summary.values())) if k.startswith("segm_mAP/"))
+    ref = summary.get(REFERENCE)
+    rows = []
+    for name, m in summary.items():
+        of_ref = m["segm_mAP"] / max(ref["segm_mAP"], 1e-9) if ref else float("nan")
+        rows.append([name, m["segm_mAP"], of_ref, m["segm_mAP50"], m["segm_mAP75"], m["bbox_mAP"],
+                     *(m[f"segm_mAP/{r}"] for r in rooms)])  # fmt: skip
+    print_table(
+        f"Mask R-CNN (ONNX, onnxruntime) on the held-out rooms of {a.heldout} ({len(rooms)} rooms); "
+        f"graphs of {a.logs}/export{' and --graphs' if a.graphs else ''}; {machine()}",
+        [
+            "backbone",
+            "segm mAP",
+            f"of {REFERENCE}",
+            "segm mAP50",
+            "segm mAP75",
+            "bbox mAP",
+            *(f"segm {r}" for r in rooms),
+        ],  # fmt: skip
+        rows,
+    )
 
 
 def _export_640(task, a, backbone: str) -> Path:
@@ -389,7 +446,9 @@ def stage_report(a) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--stage", choices=["data", "train", "report", "latency", "speed", "all"], default="all")
+    p.add_argument(
+        "--stage", choices=["data", "train", "report", "latency", "speed", "heldout", "all"], default="all"
+    )
     p.add_argument(
         "--backbones", nargs="+", help=f"backbones or named variants ({', '.join(VARIANTS)})",
         default=["mobilenet_v3_large_fpn", "mobileone_s0_fpn", REFERENCE],
@@ -397,6 +456,10 @@ def main() -> None:
     p.add_argument("--data", default=str(ROOT / "data" / "bench" / "indoor_160"))
     p.add_argument("--logs", default=str(ROOT / "logs" / "bench_maskrcnn"))
     p.add_argument("--rooms", type=int, default=8)
+    p.add_argument(
+        "--data-seed", type=int, default=0,
+        help="--stage data: the generator's seed (another seed = other rooms, e.g. a held-out set)",
+    )  # fmt: skip
     p.add_argument("--seconds", type=float, default=8.0)
     p.add_argument("--width", type=int, default=160)
     p.add_argument("--height", type=int, default=120)
@@ -425,6 +488,11 @@ def main() -> None:
     p.add_argument(
         "--max-time", default="", help="equal wall budget DD:HH:MM:SS, trained in parallel (else --epochs)"
     )
+    p.add_argument("--heldout", help="--stage heldout: a data folder of rooms no model saw")
+    p.add_argument(
+        "--graphs", nargs="*", default=[], metavar="NAME=ONNX",
+        help="--stage heldout: more graphs to score beside the --backbones of --logs",
+    )  # fmt: skip
     p.add_argument("--speed-steps", type=int, default=10, help="--stage speed: steps per round")
     p.add_argument("--speed-rounds", type=int, default=3, help="--stage speed: rounds per model")
     a = p.parse_args()
@@ -438,6 +506,12 @@ def main() -> None:
         stage_latency(a)
     if a.stage == "speed":
         stage_speed(a)
+    if a.stage == "heldout":
+        if not a.heldout:
+            raise SystemExit(
+                "--stage heldout needs --heldout <data folder> (write one with --stage data --data-seed 1)"
+            )
+        stage_heldout(a)
 
 
 if __name__ == "__main__":
