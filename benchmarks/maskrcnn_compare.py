@@ -109,6 +109,12 @@ def _model_args(a, name: str) -> list[str]:
     return args + (FULL_HEADS if backbone == REFERENCE else [])
 
 
+def _logs(a, backbone: str) -> Path:
+    """The run folder root of one model: ``--reference-logs`` for the reference when given (e.g. its
+    10-epoch run beside lite runs of another length), else ``--logs``."""
+    return Path(a.reference_logs if backbone == REFERENCE and a.reference_logs else a.logs)
+
+
 def _run(cmd: list[str], log: Path) -> None:
     print("$", " ".join(cmd), flush=True)
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "1"}
@@ -131,7 +137,7 @@ def stage_data(a) -> None:
 
 def _train_cmd(a, backbone: str) -> list[str]:
     cmd = [sys.executable, "-m", "train", "experiment=maskrcnn_synth", f"run_name=bench_{backbone}",
-           f"paths.log_dir={a.logs}", "overwrite=true", "callbacks.progress_bar=null", f"seed={a.seed}",
+           f"paths.log_dir={_logs(a, backbone)}", "overwrite=true", "callbacks.progress_bar=null", f"seed={a.seed}",
            "++trainer.enable_progress_bar=false", *_data_args(a), *_model_args(a, backbone)]  # fmt: skip
     if a.max_time:  # equal wall-clock budget, all backbones trained side by side under the same load
         cmd += [f"++trainer.max_time={a.max_time}", "trainer.max_epochs=1000", "trainer.limit_val_batches=0",
@@ -144,11 +150,12 @@ def _train_cmd(a, backbone: str) -> list[str]:
 
 
 def stage_train(a) -> None:
-    Path(a.logs).mkdir(parents=True, exist_ok=True)
+    for b in a.backbones:
+        _logs(a, b).mkdir(parents=True, exist_ok=True)
     todo = [
         b
         for b in a.backbones
-        if a.retrain or not (Path(a.logs) / "train" / f"bench_{b}" / "bench.json").is_file()
+        if a.retrain or not (_logs(a, b) / "train" / f"bench_{b}" / "bench.json").is_file()
     ]
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "1"}
     start = time.perf_counter()
@@ -156,7 +163,7 @@ def stage_train(a) -> None:
     for backbone in todo:
         started = time.perf_counter()
         print("$", " ".join(_train_cmd(a, backbone)), flush=True)
-        log = open(Path(a.logs) / f"train_{backbone}.log", "w")
+        log = open(_logs(a, backbone) / f"train_{backbone}.log", "w")
         procs[backbone] = subprocess.Popen(
             _train_cmd(a, backbone), cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=env
         )
@@ -165,8 +172,8 @@ def stage_train(a) -> None:
             elapsed[backbone] = time.perf_counter() - started
     for backbone, proc in procs.items():
         if proc.wait() != 0:
-            raise SystemExit(f"{backbone}: training failed; see {a.logs}/train_{backbone}.log")
-        out = Path(a.logs) / "train" / f"bench_{backbone}"
+            raise SystemExit(f"{backbone}: training failed; see {_logs(a, backbone)}/train_{backbone}.log")
+        out = _logs(a, backbone) / "train" / f"bench_{backbone}"
         metrics = json.loads((out / "metrics.json").read_text())
         metrics["wall_s"] = elapsed.get(backbone, time.perf_counter() - start)  # parallel: the shared wall
         (out / "bench.json").write_text(json.dumps(metrics, indent=2))
@@ -213,7 +220,7 @@ def stage_heldout(a) -> None:
     rooms none of the models saw, neither in training nor in checkpoint selection (e.g. written by
     ``--stage data --data-seed 1``). One 40-frame test room decides by about a hundredth (the seed
     spread); more rooms tell models apart, and the per-room column shows the spread."""
-    graphs = {b: Path(a.logs) / "export" / f"bench_{b}.onnx" for b in a.backbones}
+    graphs = {b: _logs(a, b) / "export" / f"bench_{b}.onnx" for b in a.backbones}
     for item in a.graphs:  # graphs of other --logs folders (e.g. longer runs), as NAME=PATH
         name, _, path = item.partition("=")
         graphs[name] = Path(path)
@@ -261,7 +268,7 @@ def _export_640(task, a, backbone: str) -> Path:
     suffix = ("" if a.export_masks == "roi" else "_image") + (
         "" if a.graph_score_thresh is None else f"_thresh{a.graph_score_thresh:g}"
     )
-    path = Path(a.logs) / "export" / f"bench_{backbone}_640{suffix}.onnx"
+    path = _logs(a, backbone) / "export" / f"bench_{backbone}_640{suffix}.onnx"
     export_onnx(net, path)
     return path
 
@@ -372,7 +379,7 @@ def stage_latency(a) -> None:
 
     paths = {}
     for backbone in a.backbones:
-        ckpt = Path(a.logs) / "train" / f"bench_{backbone}" / "checkpoints" / "last.ckpt"
+        ckpt = _logs(a, backbone) / "train" / f"bench_{backbone}" / "checkpoints" / "last.ckpt"
         if not ckpt.is_file():
             print(f"{backbone}: no checkpoint yet ({ckpt})")
             continue
@@ -390,18 +397,18 @@ def stage_report(a) -> None:
 
     summary, paths = {}, {}
     for backbone in a.backbones:
-        out = Path(a.logs) / "train" / f"bench_{backbone}"
+        out = _logs(a, backbone) / "train" / f"bench_{backbone}"
         bench = json.loads((out / "bench.json").read_text()) if (out / "bench.json").is_file() else None
         if bench is None:
             print(f"{backbone}: not trained yet; run --stage train")
             continue
         ckpt = bench["best_checkpoint"] or str(out / "checkpoints" / "last.ckpt")
         task, _ = load_task(ckpt, expected_family="maskrcnn")
-        onnx_path = Path(a.logs) / "export" / f"bench_{backbone}.onnx"
+        onnx_path = _logs(a, backbone) / "export" / f"bench_{backbone}.onnx"
         cmd = [sys.executable, "-m", "export", "experiment=maskrcnn_synth", f"run_name=bench_{backbone}",
-               f"paths.log_dir={a.logs}", f"ckpt_path={ckpt}", f"export.path={onnx_path}",
+               f"paths.log_dir={_logs(a, backbone)}", f"ckpt_path={ckpt}", f"export.path={onnx_path}",
                *_data_args(a), *_model_args(a, backbone)]  # fmt: skip
-        _run(cmd, Path(a.logs) / f"export_{backbone}.log")
+        _run(cmd, _logs(a, backbone) / f"export_{backbone}.log")
         onnx_metrics = onnx_map(onnx_path, a.data)
         if a.latency:
             paths[backbone] = _export_640(task, a, backbone)
@@ -455,6 +462,10 @@ def main() -> None:
     )  # fmt: skip
     p.add_argument("--data", default=str(ROOT / "data" / "bench" / "indoor_160"))
     p.add_argument("--logs", default=str(ROOT / "logs" / "bench_maskrcnn"))
+    p.add_argument(
+        "--reference-logs", default=None,
+        help=f"run folder root of {REFERENCE} when not --logs (e.g. lite runs of another epoch count)",
+    )  # fmt: skip
     p.add_argument("--rooms", type=int, default=8)
     p.add_argument(
         "--data-seed", type=int, default=0,
