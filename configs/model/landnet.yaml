@@ -21,7 +21,8 @@ net:
   fib: true
   acfb: true
   # Not in the paper: a learned per-channel gate on the FIB's tokens -> CNN addition, started at this
-  # value (0: the branches start apart and learn to mix; null: no gate, the paper's FIB).
+  # value (0: the branches start apart and learn to mix; null: no gate, the paper's FIB). Measured at
+  # 0 in docs/landnet.md "A gated FIB": a little better position, worse angles; PoseNet still ahead.
   fib_gate_init: null
   head_hidden: 1024
   dropout: 0.1
