@@ -241,7 +241,7 @@ def stage_heldout(a) -> None:
                      *(m[f"segm_mAP/{r}"] for r in rooms)])  # fmt: skip
     print_table(
         f"Mask R-CNN (ONNX, onnxruntime) on the held-out rooms of {a.heldout} ({len(rooms)} rooms); "
-        f"graphs of {a.logs}/export{' and --graphs' if a.graphs else ''}; {machine()}",
+        f"graphs of {', '.join(sorted({str(graphs[n].parent) for n in summary}))}; {machine()}",
         [
             "backbone",
             "segm mAP",
