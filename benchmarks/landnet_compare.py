@@ -12,6 +12,8 @@ PoseNet (ResNet-18, experiment posenet_synth); and our variant LandNet with a ga
 (landnet_synth_fib_gate, not in the default list). Each run is a subprocess with OMP_NUM_THREADS=1;
 ``--parallel 2`` runs two at once (one per core). Results: logs/train/bench_<experiment>/ (metrics,
 landnet_results.md, trajectory plots) and the combined tables in logs/benchmarks/landnet_compare.md.
+``--collect-only --include RUN=LABEL`` adds finished runs of other tags or sizes to the tables; every
+row says its parameter count (from its best checkpoint).
 """
 
 from __future__ import annotations
@@ -39,6 +41,17 @@ METHODS = {
     "posenet_synth": "PoseNet (ResNet-18)",
 }
 PAPER_METHODS = [m for m in METHODS if m != "landnet_synth_fib_gate"]  # the default run: Tables 3/6
+
+
+def parameters_m(run: Path) -> float:
+    """Millions of parameters of the network in ``run``'s best checkpoint (NaN when there is none)."""
+    from train.checkpoint import load_task  # torch and hydra only when tabulating
+
+    best = run / "checkpoints" / "best.ckpt"
+    if not best.is_file():
+        return float("nan")
+    task, _ = load_task(best, "landnet")
+    return sum(p.numel() for p in task.plain_net.parameters()) / 1e6
 
 
 def command(experiment: str, args: argparse.Namespace) -> list[str]:
@@ -79,6 +92,10 @@ def main() -> None:
     ap.add_argument("--parallel", type=int, default=1, help="runs at once (each single-threaded)")
     ap.add_argument("--collect-only", action="store_true", help="only tabulate finished runs")
     ap.add_argument("--tag", default="", help="run names are bench<tag>_<experiment>")
+    ap.add_argument(
+        "--include", nargs="*", default=[], metavar="RUN=LABEL",
+        help="more finished runs (logs/train/RUN, e.g. another --tag's) to tabulate as LABEL",
+    )  # fmt: skip
     ap.add_argument("extra", nargs="*", help="more key=value overrides for every run")
     args = ap.parse_args()
     experiments = [e for e in args.methods.split(",") if e]
@@ -118,14 +135,23 @@ def main() -> None:
                     first = False
                     print(f"{e}: exit {proc.returncode} after {walls[e] / 60:.1f} min", flush=True)
     overall, bands, info = {}, {}, []
-    for e in experiments:
-        run = ROOT / "logs" / "train" / f"bench{args.tag}_{e}"
+    runs = [(e, f"bench{args.tag}_{e}", METHODS.get(e, e)) for e in experiments]
+    for item in args.include:
+        run_name, sep, label = item.partition("=")
+        if not sep or not run_name or not label:
+            raise SystemExit(
+                f"--include {item!r}: write RUN=LABEL, e.g. bench36ap20cos384_landnet_synth='LandNet 384/6'"
+            )
+        runs.append((run_name, run_name, label))
+    for e, run_name, name in runs:
+        run = ROOT / "logs" / "train" / run_name
         path = run / "landnet_results.json"
         if not path.is_file():
-            print(f"{e}: no results ({path} missing; see logs/benchmarks/landnet_compare_{e}.log)")
+            print(
+                f"{name}: no results ({path} missing; see logs/benchmarks/landnet_compare{args.tag}_{e}.log)"
+            )
             continue
         res = json.loads(path.read_text())
-        name = METHODS.get(e, e)
         overall[name], bands[name] = res["bands"]["all"], res["bands"]
         m = (
             json.loads((run / "metrics.json").read_text())["metrics"]
@@ -133,14 +159,22 @@ def main() -> None:
             else {}
         )
         info.append(
-            f"- {name}: last-epoch val rmse_position_m {m.get('val/rmse_position_m', float('nan')):.1f}, wall {walls.get(e, float('nan')) / 60:.1f} min"
+            f"- {name}: {parameters_m(run):.1f} M parameters, last-epoch val rmse_position_m "
+            f"{m.get('val/rmse_position_m', float('nan')):.1f}, wall {walls.get(e, float('nan')) / 60:.1f} min"
         )
     h, w = args.image_size
+    included = (
+        " These settings are the --methods runs'; the --include rows ("
+        + ", ".join(item.partition("=")[0] for item in args.include)
+        + ") keep their own (their runs' .hydra/config.yaml)."
+        if args.include
+        else ""
+    )
     text = (
         f"# LandNet comparison on held-out synthetic approaches\n\nMachine: {machine()} (shared; runs single-threaded, "
         f"nice 10). Input {h}x{w}, batch {args.batch_size}, {args.epochs} epochs, AdamW lr {args.lr}; LandNet stem "
         f"{args.stem}, CNN width {args.cnn_width}, blocks {list(args.stage_blocks)}, embed {args.embed_dim}/{args.heads} heads; "
-        f"PoseNet {args.posenet_backbone}.\n\n## Overall (Table 3 layout)\n\n{table3_markdown(overall)}\n"
+        f"PoseNet {args.posenet_backbone}.{included}\n\n## Overall (Table 3 layout)\n\n{table3_markdown(overall)}\n"
         f"## By flight height (Table 4 layout)\n\n{table4_markdown(bands)}\n" + "\n".join(info) + "\n"
     )
     print(text)
