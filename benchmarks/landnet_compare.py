@@ -160,7 +160,8 @@ def main() -> None:
         )
         info.append(
             f"- {name}: {parameters_m(run):.1f} M parameters, last-epoch val rmse_position_m "
-            f"{m.get('val/rmse_position_m', float('nan')):.1f}, wall {walls.get(e, float('nan')) / 60:.1f} min"
+            f"{m.get('val/rmse_position_m', float('nan')):.1f}"
+            + (f", wall {walls[e] / 60:.1f} min" if e in walls else "")
         )
     h, w = args.image_size
     included = (
