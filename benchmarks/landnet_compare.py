@@ -60,7 +60,7 @@ def command(experiment: str, args: argparse.Namespace) -> list[str]:
         f"experiment={experiment}", f"run_name=bench{args.tag}_{experiment}", "overwrite=true",
         f"data.image_size=[{h},{w}]", f"data.batch_size={args.batch_size}", "data.num_workers=1",
         f"trainer.max_epochs={args.epochs}", f"++trainer.max_time=00:00:{args.max_minutes:02d}:00",
-        "trainer.log_every_n_steps=10", "callbacks.progress_bar=null", f"model.optimizer.lr={args.lr}",
+        "trainer.log_every_n_steps=10", "callbacks.progress_bar=null", "++trainer.enable_progress_bar=false", f"model.optimizer.lr={args.lr}",
     ]  # fmt: skip
     if experiment.startswith("posenet"):
         net = [f"model.net.backbone={args.posenet_backbone}", f"model.net.head_hidden={args.head_hidden}"]
