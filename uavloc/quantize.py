@@ -190,6 +190,11 @@ def quantize_dynamic_model(model: str | os.PathLike, out: str | os.PathLike) -> 
             raw,
             op_types_to_quantize=list(DYNAMIC_OPS),
             per_channel=True,
+            # 7-bit weights: on x86 CPUs without VNNI (AVX2, AVX-512 w/o VNNI) onnxruntime's uint8 x
+            # int8 kernel adds pairs of products in int16 (VPMADDUBSW), which saturates with 8-bit
+            # weights. It did, on an AMD EPYC with AVX2 only: the box head drifted 12% of its range
+            # and detections changed (tests/uavloc/test_quantize.py). 7 bits cannot saturate there.
+            reduce_range=True,
             weight_type=QuantType.QInt8,
             extra_options={"EnableSubgraph": True},
         )
