@@ -99,6 +99,14 @@ def main() -> None:
     ap.add_argument("extra", nargs="*", help="more key=value overrides for every run")
     args = ap.parse_args()
     experiments = [e for e in args.methods.split(",") if e]
+    included: list[tuple[str, str]] = []  # (run name, label); checked before any training starts
+    for item in args.include:
+        run_name, sep, label = item.partition("=")
+        if not sep or not run_name or not label:
+            raise SystemExit(
+                f"--include {item!r}: write RUN=LABEL, e.g. bench36ap20cos384_landnet_synth='LandNet 384/6'"
+            )
+        included.append((run_name, label))
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     walls: dict[str, float] = {}
     if not args.collect_only:
@@ -135,21 +143,15 @@ def main() -> None:
                     first = False
                     print(f"{e}: exit {proc.returncode} after {walls[e] / 60:.1f} min", flush=True)
     overall, bands, info = {}, {}, []
-    runs = [(e, f"bench{args.tag}_{e}", METHODS.get(e, e)) for e in experiments]
-    for item in args.include:
-        run_name, sep, label = item.partition("=")
-        if not sep or not run_name or not label:
-            raise SystemExit(
-                f"--include {item!r}: write RUN=LABEL, e.g. bench36ap20cos384_landnet_synth='LandNet 384/6'"
-            )
-        runs.append((run_name, run_name, label))
-    for e, run_name, name in runs:
+    # (key into walls, run name, label, where its training log is)
+    runs = [(e, f"bench{args.tag}_{e}", METHODS.get(e, e), f"logs/benchmarks/landnet_compare{args.tag}_{e}.log")
+            for e in experiments]  # fmt: skip
+    runs += [(run_name, run_name, label, f"logs/train/{run_name}") for run_name, label in included]
+    for e, run_name, name, log in runs:
         run = ROOT / "logs" / "train" / run_name
         path = run / "landnet_results.json"
         if not path.is_file():
-            print(
-                f"{name}: no results ({path} missing; see logs/benchmarks/landnet_compare{args.tag}_{e}.log)"
-            )
+            print(f"{name}: no results ({path} missing; see {log})")
             continue
         res = json.loads(path.read_text())
         overall[name], bands[name] = res["bands"]["all"], res["bands"]
@@ -164,18 +166,18 @@ def main() -> None:
             + (f", wall {walls[e] / 60:.1f} min" if e in walls else "")
         )
     h, w = args.image_size
-    included = (
+    own_settings = (
         " These settings are the --methods runs'; the --include rows ("
-        + ", ".join(item.partition("=")[0] for item in args.include)
+        + ", ".join(run_name for run_name, _ in included)
         + ") keep their own (their runs' .hydra/config.yaml)."
-        if args.include
+        if included
         else ""
     )
     text = (
         f"# LandNet comparison on held-out synthetic approaches\n\nMachine: {machine()} (shared; runs single-threaded, "
         f"nice 10). Input {h}x{w}, batch {args.batch_size}, {args.epochs} epochs, AdamW lr {args.lr}; LandNet stem "
         f"{args.stem}, CNN width {args.cnn_width}, blocks {list(args.stage_blocks)}, embed {args.embed_dim}/{args.heads} heads; "
-        f"PoseNet {args.posenet_backbone}.{included}\n\n## Overall (Table 3 layout)\n\n{table3_markdown(overall)}\n"
+        f"PoseNet {args.posenet_backbone}.{own_settings}\n\n## Overall (Table 3 layout)\n\n{table3_markdown(overall)}\n"
         f"## By flight height (Table 4 layout)\n\n{table4_markdown(bands)}\n" + "\n".join(info) + "\n"
     )
     print(text)
