@@ -54,12 +54,18 @@ def parameters_m(run: Path) -> float:
     return sum(p.numel() for p in task.plain_net.parameters()) / 1e6
 
 
+def lightning_duration(minutes: int) -> str:
+    """``minutes`` as Lightning's ``max_time`` string DD:HH:MM:SS (it rejects 115 in the minutes field)."""
+    days, rest = divmod(minutes, 24 * 60)
+    return f"{days:02d}:{rest // 60:02d}:{rest % 60:02d}:00"
+
+
 def command(experiment: str, args: argparse.Namespace) -> list[str]:
     h, w = args.image_size
     common = [
         f"experiment={experiment}", f"run_name=bench{args.tag}_{experiment}", "overwrite=true",
         f"data.image_size=[{h},{w}]", f"data.batch_size={args.batch_size}", "data.num_workers=1",
-        f"trainer.max_epochs={args.epochs}", f"++trainer.max_time=00:00:{args.max_minutes:02d}:00",
+        f"trainer.max_epochs={args.epochs}", f"++trainer.max_time={lightning_duration(args.max_minutes)}",
         "trainer.log_every_n_steps=10", "callbacks.progress_bar=null", "++trainer.enable_progress_bar=false", f"model.optimizer.lr={args.lr}",
     ]  # fmt: skip
     if experiment.startswith("posenet"):
