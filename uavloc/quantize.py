@@ -199,7 +199,7 @@ def quantize_dynamic_model(model: str | os.PathLike, out: str | os.PathLike) -> 
             extra_options={"EnableSubgraph": True},
         )
         done = _count_ops(onnx.load(str(raw)).graph, _DYNAMIC_INT8_OPS)
-        info = {"scheme": "int8 dynamic, per-channel MatMul/Gemm weights", "quantized_nodes": done,
+        info = {"scheme": "int8 dynamic, per-channel 7-bit MatMul/Gemm weights", "quantized_nodes": done,
                 "float_nodes": candidates - done}  # fmt: skip
         _record(raw, info)
         os.replace(raw, out)
