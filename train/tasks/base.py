@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -11,6 +12,8 @@ from torch import nn
 
 import uavloc
 from train.provenance import git_commit
+from train.schedulers import warmup_cosine
+from uavloc.errors import ConfigError
 
 
 class BaseTask(pl.LightningModule):
@@ -55,8 +58,20 @@ class BaseTask(pl.LightningModule):
         optimizer = self.optimizer_factory(params=params)
         if self.scheduler_factory is None:
             return optimizer
-        scheduler = self.scheduler_factory(optimizer=optimizer)
-        config: dict[str, Any] = {"scheduler": scheduler, "interval": self.hparams.scheduler_interval}
+        interval = self.hparams.scheduler_interval
+        if getattr(self.scheduler_factory, "func", self.scheduler_factory) is warmup_cosine:
+            # its steps are optimiser steps, whose count only the trainer knows
+            total = self.trainer.estimated_stepping_batches
+            if not math.isfinite(total):
+                raise ConfigError(
+                    "model.scheduler=warmup_cosine decays over the whole run; set trainer.max_epochs or "
+                    "trainer.max_steps (a run bounded only by max_time has no step count)"
+                )
+            scheduler = self.scheduler_factory(optimizer=optimizer, total_steps=int(total))
+            interval = "step"
+        else:
+            scheduler = self.scheduler_factory(optimizer=optimizer)
+        config: dict[str, Any] = {"scheduler": scheduler, "interval": interval}
         if self.hparams.scheduler_monitor:
             config["monitor"] = self.hparams.scheduler_monitor
         return {"optimizer": optimizer, "lr_scheduler": config}

@@ -22,9 +22,9 @@ from torch import nn
 from torchvision.ops import batched_nms
 
 from models.yolo_loss import YoloLoss
+from train.schedulers import lr_lambda
 from train.tasks.base import BaseTask
 from uavloc.detect.evaluate import DEFAULT_BUCKETS, coco_map, confusion_matrix, pr_f1_curves
-from uavloc.errors import ConfigError
 
 
 class ModelEMA:
@@ -48,31 +48,6 @@ class ModelEMA:
         for k, v in e_state.items():  # integer buffers (BN's num_batches_tracked) are copied
             if not v.dtype.is_floating_point:
                 v.copy_(m_state[k])
-
-
-def lr_lambda(
-    kind: str, total_steps: int, warmup_steps: int, final_ratio: float, start: float
-) -> Callable[[int], float]:
-    """Step -> LR factor: linear warm-up from ``start``, then ``cosine`` or ``linear`` decay to ``final_ratio``."""
-    if kind not in ("cosine", "linear", "constant"):
-        raise ConfigError(f"model.lr_schedule={kind}: choose cosine, linear or constant")
-    total = max(int(total_steps), 1)
-    warm = min(int(warmup_steps), total // 2)
-
-    def decay(step: int) -> float:
-        t = min(step / total, 1.0)
-        if kind == "cosine":
-            return ((1 - math.cos(math.pi * t)) / 2) * (final_ratio - 1) + 1
-        if kind == "linear":
-            return (1 - t) * (1.0 - final_ratio) + final_ratio
-        return 1.0
-
-    def factor(step: int) -> float:
-        if step < warm:
-            return start + (decay(step) - start) * step / warm
-        return decay(step)
-
-    return factor
 
 
 class DetectTask(BaseTask):
