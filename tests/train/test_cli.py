@@ -59,6 +59,21 @@ def test_every_experiment_runs_fast_dev_run(experiment, tmp_path, request):
     assert metrics, "no metrics were logged"
 
 
+# null first: Hydra merges a dict into an existing one (Mask R-CNN's and segmap_synth's schedules)
+WARMUP_COSINE = [
+    "model.scheduler=null",
+    "model.scheduler={_target_:train.schedulers.warmup_cosine,_partial_:true,warmup_steps:2}",
+]
+
+
+@pytest.mark.parametrize("experiment", ["detect_synth", "maskrcnn_coco"])
+def test_warmup_cosine_replaces_a_task_s_own_schedule(experiment, tmp_path, request):
+    """The detector and Mask R-CNN build their own schedules; the config's warm-up + cosine still wins."""
+    result = run_module("train", f"experiment={experiment}", "++trainer.fast_dev_run=true",
+                        f"paths.log_dir={tmp_path}", *_extra_args(experiment, request), *WARMUP_COSINE)  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -73,6 +88,15 @@ def test_every_experiment_runs_fast_dev_run(experiment, tmp_path, request):
         ),
         (["experiment=segmap_synth", "model.net.n_classes=7"], "model.net.n_classes=7 but the data has"),
         (["experiment=segmap_synth", "ckpt_path=last"], "ckpt_path=last"),
+        (
+            [
+                "experiment=segmap_synth",
+                "trainer.max_epochs=-1",
+                "++trainer.max_time=00:00:01:00",
+                *WARMUP_COSINE,
+            ],
+            "set trainer.max_epochs or trainer.max_steps",
+        ),
         ([], "no experiment chosen"),
     ],
 )

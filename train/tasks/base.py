@@ -58,6 +58,11 @@ class BaseTask(pl.LightningModule):
         optimizer = self.optimizer_factory(params=params)
         if self.scheduler_factory is None:
             return optimizer
+        return {"optimizer": optimizer, "lr_scheduler": self.scheduler_config(optimizer)}
+
+    def scheduler_config(self, optimizer: torch.optim.Optimizer, **kwargs: Any) -> dict[str, Any]:
+        """Lightning's ``lr_scheduler`` dict for ``model.scheduler`` on ``optimizer`` (every task's
+        one way to build it); ``kwargs`` are what a task's own schedule needs from the trainer."""
         interval = self.hparams.scheduler_interval
         if getattr(self.scheduler_factory, "func", self.scheduler_factory) is warmup_cosine:
             # its steps are optimiser steps, whose count only the trainer knows
@@ -67,14 +72,13 @@ class BaseTask(pl.LightningModule):
                     "model.scheduler=warmup_cosine decays over the whole run; set trainer.max_epochs or "
                     "trainer.max_steps (a run bounded only by max_time has no step count)"
                 )
-            scheduler = self.scheduler_factory(optimizer=optimizer, total_steps=int(total))
+            kwargs["total_steps"] = int(total)
             interval = "step"
-        else:
-            scheduler = self.scheduler_factory(optimizer=optimizer)
-        config: dict[str, Any] = {"scheduler": scheduler, "interval": interval}
+        config: dict[str, Any] = {"scheduler": self.scheduler_factory(optimizer=optimizer, **kwargs),
+                                  "interval": interval}  # fmt: skip
         if self.hparams.scheduler_monitor:
             config["monitor"] = self.hparams.scheduler_monitor
-        return {"optimizer": optimizer, "lr_scheduler": config}
+        return config
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint["uavloc"] = {

@@ -125,13 +125,7 @@ class DetectTask(BaseTask):
             ]
         )
         if self.scheduler_factory is not None:  # an explicit torch scheduler from the config wins
-            return {
-                "optimizer": optimizer,
-                "lr_scheduler": {
-                    "scheduler": self.scheduler_factory(optimizer=optimizer),
-                    "interval": self.hparams.scheduler_interval,
-                },
-            }
+            return {"optimizer": optimizer, "lr_scheduler": self.scheduler_config(optimizer)}
         total = int(self.trainer.estimated_stepping_batches) if self._trainer is not None else 1000
         epochs = max(int(self.trainer.max_epochs or 1), 1) if self._trainer is not None else 1
         warm = (

@@ -105,11 +105,7 @@ class InstanceSegTask(BaseTask):
         if func is warmup_multistep:  # the 1x schedule counts milestones in epochs
             epochs = max(int(self.trainer.max_epochs or 1), 1)
             kwargs["steps_per_epoch"] = max(int(self.trainer.estimated_stepping_batches) // epochs, 1)
-        scheduler = self.scheduler_factory(optimizer=optimizer, **kwargs)
-        return {
-            "optimizer": optimizer,
-            "lr_scheduler": {"scheduler": scheduler, "interval": self.hparams.scheduler_interval},
-        }
+        return {"optimizer": optimizer, "lr_scheduler": self.scheduler_config(optimizer, **kwargs)}
 
     def training_step(self, batch, batch_idx: int) -> torch.Tensor:
         images, targets = batch
