@@ -112,15 +112,18 @@ def test_a_later_stage_drops_a_frame_overtaken_by_a_newer_one(flight):
 
 
 def test_frames_the_slow_stage_has_no_time_for_go_through_the_fill_stage(flight):
-    """An 80 ms first stage against a frame every 17 ms (2x replay) with a 2 ms stand-in for it:
+    """An 80 ms first stage against a frame every 33 ms (1x replay) with a 2 ms stand-in for it:
     the frames it would drop take the stand-in, so nearly every frame reaches the filter, some
     overtaking an older one that the filter then takes by replay."""
+    # 1x, not 2x: at a frame every 17 ms about one run in four on a 2-core CI box got only 111-125
+    # of the 177 frames through (threads starved), though the fill worked; 33 ms leaves headroom
     res = run_realtime(_navigator(flight), flight.imu, flight.t_imu, flight.frames,
-                       [_sleeping(0.08), _sleeping(0.002)], speed=2.0, fill=_sleeping(0.002))  # fmt: skip
+                       [_sleeping(0.08), _sleeping(0.002)], speed=1.0, fill=_sleeping(0.002))  # fmt: skip
     st = res.stats
     n = len(flight.frames)
-    # without the fill about 12.5 frames per wall second get through (the test above): 37 of 177;
-    # the margin leaves room for a loaded CI machine (the rate itself is measured in benchmarks/)
+    # without the fill about 12.5 frames per wall second get through: 73 of 177 at 1x (37 at
+    # 2x, the test above); the margin leaves room for a loaded CI machine (the rate itself is
+    # measured in benchmarks/)
     assert st["frames_processed"] >= 0.75 * n and st["frames_dropped"] <= 0.2 * n, st
     assert st["frames_filled"] > 0.5 * n and st["frames_stale"] == 0 and 2 <= st["fill_ms"] < 80, st
     times = [r["t"] for r in res.diagnostics]
