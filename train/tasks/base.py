@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable
 from typing import Any
@@ -12,7 +13,6 @@ from torch import nn
 
 import uavloc
 from train.provenance import git_commit
-from train.schedulers import warmup_cosine
 from uavloc.errors import ConfigError
 
 
@@ -60,19 +60,27 @@ class BaseTask(pl.LightningModule):
             return optimizer
         return {"optimizer": optimizer, "lr_scheduler": self.scheduler_config(optimizer)}
 
-    def scheduler_config(self, optimizer: torch.optim.Optimizer, **kwargs: Any) -> dict[str, Any]:
+    def scheduler_config(self, optimizer: torch.optim.Optimizer) -> dict[str, Any]:
         """Lightning's ``lr_scheduler`` dict for ``model.scheduler`` on ``optimizer`` (every task's
-        one way to build it); ``kwargs`` are what a task's own schedule needs from the trainer."""
+        one way to build it). A schedule whose signature asks for ``total_steps`` or
+        ``steps_per_epoch`` (``train.schedulers.warmup_cosine``, ``train.tasks.instseg.warmup_multistep``)
+        gets them from the trainer, which alone knows them, and is stepped per optimiser step."""
         interval = self.hparams.scheduler_interval
-        if getattr(self.scheduler_factory, "func", self.scheduler_factory) is warmup_cosine:
-            # its steps are optimiser steps, whose count only the trainer knows
+        func = getattr(self.scheduler_factory, "func", self.scheduler_factory)  # a Hydra partial's target
+        wanted = inspect.signature(func).parameters
+        given = getattr(self.scheduler_factory, "keywords", {})
+        kwargs: dict[str, int] = {}
+        for name in ("total_steps", "steps_per_epoch"):
+            if name not in wanted or name in given:
+                continue
             total = self.trainer.estimated_stepping_batches
             if not math.isfinite(total):
                 raise ConfigError(
-                    "model.scheduler=warmup_cosine decays over the whole run; set trainer.max_epochs or "
-                    "trainer.max_steps (a run bounded only by max_time has no step count)"
+                    f"model.scheduler={func.__name__} counts the run's steps; set "
+                    "trainer.max_epochs or trainer.max_steps (a run bounded only by max_time has no step count)"
                 )
-            kwargs["total_steps"] = int(total)
+            epochs = max(int(self.trainer.max_epochs or 1), 1)
+            kwargs[name] = int(total) if name == "total_steps" else max(int(total) // epochs, 1)
             interval = "step"
         config: dict[str, Any] = {"scheduler": self.scheduler_factory(optimizer=optimizer, **kwargs),
                                   "interval": interval}  # fmt: skip

@@ -95,18 +95,6 @@ class InstanceSegTask(BaseTask):
         self._figure_samples: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
         self.eval_figures: dict[str, Any] = {}
 
-    def configure_optimizers(self) -> Any:
-        params = [p for p in self.parameters() if p.requires_grad]
-        optimizer = self.optimizer_factory(params=params)
-        if self.scheduler_factory is None:
-            return optimizer
-        kwargs = {}
-        func = getattr(self.scheduler_factory, "func", self.scheduler_factory)
-        if func is warmup_multistep:  # the 1x schedule counts milestones in epochs
-            epochs = max(int(self.trainer.max_epochs or 1), 1)
-            kwargs["steps_per_epoch"] = max(int(self.trainer.estimated_stepping_batches) // epochs, 1)
-        return {"optimizer": optimizer, "lr_scheduler": self.scheduler_config(optimizer, **kwargs)}
-
     def training_step(self, batch, batch_idx: int) -> torch.Tensor:
         images, targets = batch
         with box_head_accuracy() as accuracy:
