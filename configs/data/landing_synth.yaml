@@ -23,7 +23,9 @@ image_size: [128, 160]
 # Training augmentation (datasets/landing/augment.py); enabled=false turns it all off.
 augment:
   enabled: true
+  geometry: image   # image: affine, label unchanged (paper); camera: turned camera, label turned too
   rotation_deg: 3.0
+  pan_tilt_deg: 2.0 # geometry=camera only
   crop_scale: [0.85, 1.0]
   brightness: 0.3
   contrast: 0.3

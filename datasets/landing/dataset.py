@@ -111,16 +111,23 @@ class LandingFrames(Dataset):
         seq, lab = self.seqs[k], self.labels[k]
         h, w = self.image_size
         if self.augment is not None:
-            img = self.augment(seq.image(f), (w, h), np.random.default_rng([self.seed, epoch, i]))
+            rng = np.random.default_rng([self.seed, epoch, i])
+            img, R = self.augment(seq.image(f), (w, h), rng, seq.cameras[f])
         else:
-            img = self._eval_augment(seq.image(f), (w, h), None)
+            img, R = self._eval_augment(seq.image(f), (w, h), None)
         img = (img - IMAGE_MEAN) / IMAGE_STD
+        T_rc, q = lab["T_rc"][f], lab["quaternion"][f]
+        if not np.array_equal(R, np.eye(3)):  # geometry=camera: the view was turned, so is the label
+            T_rc = T_rc.copy()
+            T_rc[:3, :3] = T_rc[:3, :3] @ R
+            q = matrix_to_quat(T_rc[:3, :3])
+            q = q * (-1.0 if q[0] < 0 else 1.0)
         return {
             "image": torch.from_numpy(np.ascontiguousarray(img.transpose(2, 0, 1))),
             "position": torch.from_numpy(lab["position"][f]).float(),
-            "quaternion": torch.from_numpy(lab["quaternion"][f]).float(),
+            "quaternion": torch.from_numpy(q).float(),
             "T_bc": torch.from_numpy(np.array(lab["T_bc"][f])).double(),
-            "T_rc": torch.from_numpy(lab["T_rc"][f]).double(),
+            "T_rc": torch.from_numpy(T_rc).double(),
             "height_ft": float(lab["height_ft"][f]),
             "approach": int(k),
             "frame": int(f),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+import torch
 
 from datasets.landing.augment import LandingAugment
 from datasets.landing.dataset import IMAGE_MEAN, IMAGE_STD, LandingDataModule, LandingFrames
@@ -78,18 +79,91 @@ def test_augmentation_is_seeded_and_identity_when_off():
     rng = np.random.default_rng(0)
     img = rng.integers(0, 256, (64, 80, 3), dtype=np.uint8)
     aug = LandingAugment()
-    a = aug(img, (80, 64), np.random.default_rng(5))
-    b = aug(img, (80, 64), np.random.default_rng(5))
+    a, Ra = aug(img, (80, 64), np.random.default_rng(5))
+    b, _ = aug(img, (80, 64), np.random.default_rng(5))
+    assert np.array_equal(Ra, np.eye(3))  # "image" geometry leaves the label
     assert np.array_equal(a, b) and a.shape == (64, 80, 3) and 0 <= a.min() and a.max() <= 1
     off = LandingAugment(
         rotation_deg=0, crop_scale=(1, 1), brightness=0, contrast=0, saturation=0, grey_p=0, fog_p=0
     )
-    same = off(img, (80, 64), np.random.default_rng(1))
+    same, _ = off(img, (80, 64), np.random.default_rng(1))
     assert np.allclose(same, img / 255.0, atol=1e-6)  # an identity warp
-    grey = LandingAugment(grey_p=1.0, fog_p=0.0)(img, (80, 64), np.random.default_rng(2))
+    grey, _ = LandingAugment(grey_p=1.0, fog_p=0.0)(img, (80, 64), np.random.default_rng(2))
     assert np.array_equal(grey[..., 0], grey[..., 2])
     # a pure rotation by r degrees moves a corner-offset point by r about the centre (cv2 reference)
     M = LandingAugment(rotation_deg=10, crop_scale=(1, 1)).affine(80, 64, 80, 64, np.random.default_rng(3))
     angle = np.degrees(np.arctan2(M[1, 0], M[0, 0]))
     R = cv2.getRotationMatrix2D((39.5, 31.5), -angle, 1.0)
     assert np.allclose(M, R, atol=1e-9)
+
+
+def _blob_image(K, dist, points_c, wh):
+    """Black image with a Gaussian blob where OpenCV projects each camera-frame point."""
+    uv = cv2.projectPoints(points_c, np.zeros(3), np.zeros(3), K, dist)[0][:, 0]
+    u, v = np.meshgrid(np.arange(wh[0]), np.arange(wh[1]))
+    img = np.zeros((wh[1], wh[0]), np.float64)
+    for x, y in uv:
+        img += np.exp(-((u - x) ** 2 + (v - y) ** 2) / (2 * 1.5**2))
+    return np.repeat((255 * np.clip(img, 0, 1)).astype(np.uint8)[..., None], 3, -1)
+
+
+def _centroids(img, near, radius=5):
+    g = img[..., 0].astype(np.float64)
+    v, u = np.mgrid[: g.shape[0], : g.shape[1]]
+    out = []
+    for x, y in near:
+        m = ((u - x) ** 2 + (v - y) ** 2 <= radius**2) * g
+        out.append([(m * u).sum() / m.sum(), (m * v).sum() / m.sum()])
+    return np.array(out)
+
+
+def test_camera_geometry_turns_the_view_as_opencv_projects_the_turned_camera():
+    from uavloc.geometry import PinholeCamera
+
+    cam = PinholeCamera(160, 128, 252.675, 252.375, 79.5, 63.5, (-0.3408, 0.1238, 0.0, 0.0, 0.0))
+    K = np.array([[cam.fx, 0, cam.cx], [0, cam.fy, cam.cy], [0, 0, 1.0]])
+    dist = np.array(cam.dist)
+    # points spread over the view, several of them where the barrel distortion is strong
+    P = np.array([[x, y, 1.0] for x in (-0.18, 0.0, 0.2) for y in (-0.14, 0.0, 0.15)]) * 40.0
+    src = _blob_image(K, dist, P, (160, 128))
+    aug = LandingAugment(
+        geometry="camera",
+        rotation_deg=3.0,
+        pan_tilt_deg=2.0,
+        crop_scale=(1.0, 1.0),
+        brightness=0,
+        contrast=0,
+        saturation=0,
+        grey_p=0,
+        fog_p=0,
+    )
+    out, R = aug(src, (160, 128), np.random.default_rng(7), cam)
+    angle = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+    assert 0.3 < angle < np.sqrt(3**2 + 2 * 2**2) + 1e-9
+    # the new camera sees a point p (old camera frame) at R^T p: OpenCV's projection of that
+    want = cv2.projectPoints(P @ R, np.zeros(3), np.zeros(3), K, dist)[0][:, 0]
+    inside = (want[:, 0] > 6) & (want[:, 0] < 153) & (want[:, 1] > 6) & (want[:, 1] < 121)
+    assert inside.sum() >= 7
+    got = _centroids((out * 255).astype(np.uint8), want[inside])
+    assert np.abs(got - want[inside]).max() < 0.35
+    # the label turns with the view; without the warp the blobs would be off by pixels
+    before = cv2.projectPoints(P, np.zeros(3), np.zeros(3), K, dist)[0][:, 0]
+    assert np.abs(before[inside] - want[inside]).max() > 3.0
+
+
+def test_camera_geometry_item_keeps_the_position_and_turns_the_attitude(tiny_landing_root):
+    seq = sorted(tiny_landing_root.glob("approach_*"))[0]
+    plain = LandingFrames([seq], (32, 48))
+    aug = LandingAugment(geometry="camera", rotation_deg=3.0, pan_tilt_deg=2.0, crop_scale=(1.0, 1.0))
+    turned = LandingFrames([seq], (32, 48), aug)
+    a, b = plain[3], turned[3]
+    assert torch.equal(a["position"], b["position"]) and torch.equal(a["T_rc"][:3, 3], b["T_rc"][:3, 3])
+    R = a["T_rc"][:3, :3].numpy().T @ b["T_rc"][:3, :3].numpy()  # old camera <- new camera
+    angle = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+    assert 0.05 < angle < np.sqrt(17) + 1e-6
+    q = b["quaternion"].double().numpy()
+    assert q[0] >= 0 and np.allclose(quat_to_matrix(q), b["T_rc"][:3, :3].numpy(), atol=1e-6)
+    with pytest.raises(ConfigError, match="crop_scale"):
+        LandingAugment(geometry="camera")
+    with pytest.raises(ConfigError, match="geometry"):
+        LandingAugment(geometry="zoom")
