@@ -23,10 +23,14 @@ image_size: [128, 160]
 # Training augmentation (datasets/landing/augment.py); enabled=false turns it all off.
 augment:
   enabled: true
-  geometry: image   # image: affine, label unchanged (paper); camera: turned camera, label turned too
-  rotation_deg: 3.0
-  pan_tilt_deg: 2.0 # geometry=camera only
-  crop_scale: [0.85, 1.0]
+  # Geometric jitter is off: on the synthetic approaches the paper's (geometry=image rotation_deg=3.0
+  # crop_scale=[0.85,1.0], which leaves the label unchanged) cost both models a third of their
+  # position accuracy and 3/4 of their pitch accuracy, and the label-exact one (geometry=camera
+  # rotation_deg=3.0 pan_tilt_deg=2.0) did not beat none (docs/landnet.md, 2026-12-17).
+  geometry: camera  # image: affine, label unchanged (paper); camera: turned camera, label turned too
+  rotation_deg: 0.0 # roll, uniform in [-r, r] (image: about the image centre; camera: the optical axis)
+  pan_tilt_deg: 0.0 # geometry=camera only: pan and tilt, each uniform in [-p, p]
+  crop_scale: [1.0, 1.0] # geometry=image only: side of the crop as a fraction of the image
   brightness: 0.3
   contrast: 0.3
   saturation: 0.3

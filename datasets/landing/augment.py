@@ -32,10 +32,12 @@ LUMA = np.array([0.299, 0.587, 0.114], np.float32)
 class LandingAugment:
     """Probabilities and ranges of every augmentation; all off gives a plain resize."""
 
-    geometry: str = "image"  # "image": affine, label unchanged (paper); "camera": rotated camera + label
-    rotation_deg: float = 3.0  # uniform in [-r, r] about the image centre ("camera": the optical axis)
-    crop_scale: tuple[float, float] = (0.85, 1.0)  # side of the crop as a fraction of the image ("image")
-    pan_tilt_deg: float = 2.0  # "camera": pan and tilt, each uniform in [-p, p]
+    # Geometric jitter is off by default (measured in docs/landnet.md): the paper's is geometry="image",
+    # rotation_deg=3, crop_scale=(0.85, 1); the label-exact one geometry="camera" with rotation/pan_tilt.
+    geometry: str = "camera"  # "image": affine, label unchanged (paper); "camera": turned camera + label
+    rotation_deg: float = 0.0  # uniform in [-r, r] about the image centre ("camera": the optical axis)
+    crop_scale: tuple[float, float] = (1.0, 1.0)  # side of the crop as a fraction of the image ("image")
+    pan_tilt_deg: float = 0.0  # "camera": pan and tilt, each uniform in [-p, p]
     brightness: float = 0.3  # factor uniform in [1-b, 1+b]
     contrast: float = 0.3
     saturation: float = 0.3
@@ -89,6 +91,8 @@ class LandingAugment:
             out = img if (w, h) == (out_w, out_h) else cv2.resize(img, (out_w, out_h), interpolation=interp)
             if rng is None:
                 return out.astype(np.float32) / 255.0, R
+            if self.rotation_deg == 0 and self.pan_tilt_deg == 0:  # no turn: skip the resampling
+                return self.photometric(out.astype(np.float32) / 255.0, rng), R
             if camera is None:
                 raise ConfigError("data.augment.geometry=camera needs each frame's camera intrinsics")
             R = self.camera_rotation(rng)

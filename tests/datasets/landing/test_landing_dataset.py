@@ -78,16 +78,27 @@ def test_eval_image_is_the_area_resize(tiny_landing_root):
 def test_augmentation_is_seeded_and_identity_when_off():
     rng = np.random.default_rng(0)
     img = rng.integers(0, 256, (64, 80, 3), dtype=np.uint8)
-    aug = LandingAugment()
+    aug = LandingAugment(geometry="image", rotation_deg=3.0, crop_scale=(0.85, 1.0))  # the paper's
     a, Ra = aug(img, (80, 64), np.random.default_rng(5))
     b, _ = aug(img, (80, 64), np.random.default_rng(5))
     assert np.array_equal(Ra, np.eye(3))  # "image" geometry leaves the label
     assert np.array_equal(a, b) and a.shape == (64, 80, 3) and 0 <= a.min() and a.max() <= 1
     off = LandingAugment(
-        rotation_deg=0, crop_scale=(1, 1), brightness=0, contrast=0, saturation=0, grey_p=0, fog_p=0
+        geometry="image",
+        rotation_deg=0,
+        crop_scale=(1, 1),
+        brightness=0,
+        contrast=0,
+        saturation=0,
+        grey_p=0,
+        fog_p=0,
     )
     same, _ = off(img, (80, 64), np.random.default_rng(1))
     assert np.allclose(same, img / 255.0, atol=1e-6)  # an identity warp
+    plain, R0 = LandingAugment(brightness=0, contrast=0, saturation=0, grey_p=0, fog_p=0)(
+        img, (80, 64), np.random.default_rng(1)
+    )  # the default: no geometric jitter, no resampling, the label as it is
+    assert np.allclose(plain, img / 255.0, atol=1e-6) and np.array_equal(R0, np.eye(3))
     grey, _ = LandingAugment(grey_p=1.0, fog_p=0.0)(img, (80, 64), np.random.default_rng(2))
     assert np.array_equal(grey[..., 0], grey[..., 2])
     # a pure rotation by r degrees moves a corner-offset point by r about the centre (cv2 reference)
@@ -164,6 +175,6 @@ def test_camera_geometry_item_keeps_the_position_and_turns_the_attitude(tiny_lan
     q = b["quaternion"].double().numpy()
     assert q[0] >= 0 and np.allclose(quat_to_matrix(q), b["T_rc"][:3, :3].numpy(), atol=1e-6)
     with pytest.raises(ConfigError, match="crop_scale"):
-        LandingAugment(geometry="camera")
+        LandingAugment(geometry="camera", crop_scale=(0.85, 1.0))
     with pytest.raises(ConfigError, match="geometry"):
         LandingAugment(geometry="zoom")
