@@ -54,6 +54,28 @@ def parameters_m(run: Path) -> float:
     return sum(p.numel() for p in task.plain_net.parameters()) / 1e6
 
 
+def geometric_jitter(run: Path) -> str:
+    """The run's geometric augmentation, from its saved config (runs before ``geometry`` were "image")."""
+    import yaml
+
+    cfg = run / ".hydra" / "config.yaml"
+    if not cfg.is_file():
+        return "geometric jitter unknown"
+    aug = (yaml.safe_load(cfg.read_text()).get("data") or {}).get("augment") or {}
+    if aug.get("enabled", True) is False:
+        return "no augmentation"
+    geometry, roll = aug.get("geometry", "image"), float(aug.get("rotation_deg", 0.0))
+    if geometry == "camera":
+        pan_tilt = float(aug.get("pan_tilt_deg", 0.0))
+        if roll == 0 and pan_tilt == 0:
+            return "no geometric jitter"
+        return f"camera jitter (label turned): roll {roll:g}, pan/tilt {pan_tilt:g} deg"
+    crop = [float(v) for v in aug.get("crop_scale", [1.0, 1.0])]
+    if roll == 0 and crop == [1.0, 1.0]:
+        return "no geometric jitter"
+    return f"image jitter (label unchanged): rotation {roll:g} deg, crop {crop[0]:g}-{crop[1]:g}"
+
+
 def lightning_duration(minutes: int) -> str:
     """``minutes`` as Lightning's ``max_time`` string DD:HH:MM:SS (it rejects 115 in the minutes field)."""
     days, rest = divmod(minutes, 24 * 60)
@@ -168,7 +190,7 @@ def main() -> None:
         )
         info.append(
             f"- {name}: {parameters_m(run):.1f} M parameters, last-epoch val rmse_position_m "
-            f"{m.get('val/rmse_position_m', float('nan')):.1f}"
+            f"{m.get('val/rmse_position_m', float('nan')):.1f}, {geometric_jitter(run)}"
             + (f", wall {walls[e] / 60:.1f} min" if e in walls else "")
         )
     h, w = args.image_size
