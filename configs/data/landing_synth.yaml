@@ -24,9 +24,9 @@ image_size: [128, 160]
 augment:
   enabled: true
   # Geometric jitter is off: on the synthetic approaches the paper's (geometry=image rotation_deg=3.0
-  # crop_scale=[0.85,1.0], which leaves the label unchanged) cost both models a third of their
-  # position accuracy and 3/4 of their pitch accuracy, and the label-exact one (geometry=camera
-  # rotation_deg=3.0 pan_tilt_deg=2.0) did not beat none (docs/landnet.md, 2026-12-17).
+  # crop_scale=[0.85,1.0], which leaves the label unchanged) made both models' pitch error 2.7-3.9x
+  # and their ΔX up to 1.5x larger, and the label-exact one (geometry=camera rotation_deg=3.0
+  # pan_tilt_deg=2.0) did not beat none (docs/landnet.md, 2026-12-17).
   geometry: camera  # image: affine, label unchanged (paper); camera: turned camera, label turned too
   rotation_deg: 0.0 # roll, uniform in [-r, r] (image: about the image centre; camera: the optical axis)
   pan_tilt_deg: 0.0 # geometry=camera only: pan and tilt, each uniform in [-p, p]
