@@ -17,6 +17,7 @@ Colour jitter, grey and fog are whole-array numpy operations on the small output
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -149,19 +150,9 @@ def _rotated_view_map(camera: PinholeCamera, R: np.ndarray) -> np.ndarray:
     return src.astype(np.float32)
 
 
-_RAYS: dict[PinholeCamera, np.ndarray] = {}
-
-
+@functools.lru_cache(maxsize=16)
 def _pixel_rays(camera: PinholeCamera) -> np.ndarray:
     """HxWx3 rays (z = 1) of every pixel of ``camera``, cached: the lens inversion is iterative."""
-    rays = _RAYS.get(camera)
-    if rays is None:
-        u, v = np.meshgrid(
-            np.arange(camera.width, dtype=np.float64), np.arange(camera.height, dtype=np.float64)
-        )
-        xn = camera.pixel_to_normalized(np.stack([u, v], -1))
-        rays = np.concatenate([np.nan_to_num(xn, nan=1e4), np.ones(xn.shape[:-1] + (1,))], -1)
-        if len(_RAYS) > 16:
-            _RAYS.clear()
-        _RAYS[camera] = rays
-    return rays
+    u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height, dtype=np.float64))
+    xn = camera.pixel_to_normalized(np.stack([u, v], -1))
+    return np.concatenate([np.nan_to_num(xn, nan=1e4), np.ones(xn.shape[:-1] + (1,))], -1)

@@ -31,7 +31,7 @@ from datasets.landing.augment import LandingAugment
 from datasets.landing.sequence import LandingSequence
 from datasets.samplers import split_keys
 from uavloc.errors import ConfigError, DataError
-from uavloc.geometry import invert, make_pose, matrix_to_quat
+from uavloc.geometry import invert, make_pose, matrix_to_quat, quat_canonical
 from uavloc.landing.runway import Runway
 
 IMAGE_MEAN = np.array([0.485, 0.456, 0.406], np.float32)
@@ -42,8 +42,7 @@ def sequence_labels(seq: LandingSequence, runway: Runway) -> dict[str, np.ndarra
     """Per-frame camera pose in the runway frame (``T_rc``), its position/quaternion, and the mount."""
     T_rm = runway.T_runway_from(seq.origin)  # map ENU -> runway ENU
     T_rc = T_rm @ invert(seq.T_cw)
-    q = matrix_to_quat(T_rc[:, :3, :3])
-    q = q * np.where(q[:, :1] < 0, -1.0, 1.0)
+    q = quat_canonical(matrix_to_quat(T_rc[:, :3, :3]))
     height = seq.aircraft.get("height_ft")
     if height is None:  # real data without the column: height of the IMU above the threshold
         T_rb = T_rc @ invert(make_pose(seq.R_bc, seq.t_bc))[None]
@@ -120,8 +119,7 @@ class LandingFrames(Dataset):
         if not np.array_equal(R, np.eye(3)):  # geometry=camera: the view was turned, so is the label
             T_rc = T_rc.copy()
             T_rc[:3, :3] = T_rc[:3, :3] @ R
-            q = matrix_to_quat(T_rc[:3, :3])
-            q = q * (-1.0 if q[0] < 0 else 1.0)
+            q = quat_canonical(matrix_to_quat(T_rc[:3, :3]))
         return {
             "image": torch.from_numpy(np.ascontiguousarray(img.transpose(2, 0, 1))),
             "position": torch.from_numpy(lab["position"][f]).float(),

@@ -11,8 +11,10 @@ from datasets.landing.augment import LandingAugment
 from datasets.landing.dataset import IMAGE_MEAN, IMAGE_STD, LandingDataModule, LandingFrames
 from datasets.landing.sequence import LandingSequence
 from uavloc.errors import ConfigError, DataError
-from uavloc.geometry import quat_to_matrix
+from uavloc.geometry import PinholeCamera, quat_to_matrix
 from uavloc.landing.pose import aircraft_T_rb, to_wgs84
+
+NO_COLOUR = {"brightness": 0, "contrast": 0, "saturation": 0, "grey_p": 0, "fog_p": 0}
 
 
 def _module(root, **kw):
@@ -83,19 +85,10 @@ def test_augmentation_is_seeded_and_identity_when_off():
     b, _ = aug(img, (80, 64), np.random.default_rng(5))
     assert np.array_equal(Ra, np.eye(3))  # "image" geometry leaves the label
     assert np.array_equal(a, b) and a.shape == (64, 80, 3) and 0 <= a.min() and a.max() <= 1
-    off = LandingAugment(
-        geometry="image",
-        rotation_deg=0,
-        crop_scale=(1, 1),
-        brightness=0,
-        contrast=0,
-        saturation=0,
-        grey_p=0,
-        fog_p=0,
-    )
+    off = LandingAugment(geometry="image", rotation_deg=0, crop_scale=(1, 1), **NO_COLOUR)
     same, _ = off(img, (80, 64), np.random.default_rng(1))
     assert np.allclose(same, img / 255.0, atol=1e-6)  # an identity warp
-    plain, R0 = LandingAugment(brightness=0, contrast=0, saturation=0, grey_p=0, fog_p=0)(
+    plain, R0 = LandingAugment(**NO_COLOUR)(
         img, (80, 64), np.random.default_rng(1)
     )  # the default: no geometric jitter, no resampling, the label as it is
     assert np.allclose(plain, img / 255.0, atol=1e-6) and np.array_equal(R0, np.eye(3))
@@ -129,25 +122,13 @@ def _centroids(img, near, radius=5):
 
 
 def test_camera_geometry_turns_the_view_as_opencv_projects_the_turned_camera():
-    from uavloc.geometry import PinholeCamera
-
     cam = PinholeCamera(160, 128, 252.675, 252.375, 79.5, 63.5, (-0.3408, 0.1238, 0.0, 0.0, 0.0))
-    K = np.array([[cam.fx, 0, cam.cx], [0, cam.fy, cam.cy], [0, 0, 1.0]])
+    K = cam.K
     dist = np.array(cam.dist)
     # points spread over the view, several of them where the barrel distortion is strong
     P = np.array([[x, y, 1.0] for x in (-0.18, 0.0, 0.2) for y in (-0.14, 0.0, 0.15)]) * 40.0
     src = _blob_image(K, dist, P, (160, 128))
-    aug = LandingAugment(
-        geometry="camera",
-        rotation_deg=3.0,
-        pan_tilt_deg=2.0,
-        crop_scale=(1.0, 1.0),
-        brightness=0,
-        contrast=0,
-        saturation=0,
-        grey_p=0,
-        fog_p=0,
-    )
+    aug = LandingAugment(geometry="camera", rotation_deg=3.0, pan_tilt_deg=2.0, **NO_COLOUR)
     out, R = aug(src, (160, 128), np.random.default_rng(7), cam)
     angle = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
     assert 0.3 < angle < np.sqrt(3**2 + 2 * 2**2) + 1e-9
