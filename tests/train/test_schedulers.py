@@ -73,3 +73,26 @@ def test_warmup_cosine_refuses_bad_settings(kwargs):
 def test_warmup_cosine_needs_a_bounded_run(tmp_path):
     with pytest.raises(ConfigError, match="trainer.max_epochs or trainer.max_steps"):
         _fit(_task(warmup_steps=WARM), tmp_path, max_epochs=-1, max_time="00:00:01:00")
+
+
+@pytest.mark.parametrize(
+    "bounds",
+    [dict(max_epochs=-1, max_steps=BATCHES * EPOCHS), dict(max_epochs=10, max_steps=BATCHES * EPOCHS),
+     dict(max_epochs=EPOCHS), dict(max_epochs=EPOCHS, accumulate_grad_batches=3)],
+)  # fmt: skip
+def test_milestones_land_on_epoch_boundaries_whatever_bounds_the_run(tmp_path, bounds):
+    """``steps_per_epoch`` comes from the loader, not total steps / max_epochs (wrong when max_steps ends the run)."""
+    from train.tasks.instseg import warmup_multistep
+
+    record = _RecordLR()
+    schedule = functools.partial(warmup_multistep, warmup_iters=0, milestones=(1,), gamma=0.1)
+    task = _Regression(nn.Linear(3, 1), functools.partial(torch.optim.SGD, lr=LR), schedule)
+    _fit(task, tmp_path, callbacks=[record], **bounds)
+
+    accumulate = bounds.get("accumulate_grad_batches", 1)
+    per_epoch = BATCHES // accumulate  # optimiser steps per epoch
+    # the recorder sees every batch; the LR changes only after an optimiser step
+    steps_seen = [i // accumulate for i in range(len(record.lrs))]
+    expected = [LR * (0.1 if step >= per_epoch else 1.0) for step in steps_seen]
+    assert len(record.lrs) == BATCHES * EPOCHS
+    assert record.lrs == pytest.approx(expected, rel=1e-9)

@@ -79,14 +79,29 @@ class BaseTask(pl.LightningModule):
                     f"model.scheduler={func.__name__} counts the run's steps; set "
                     "trainer.max_epochs or trainer.max_steps (a run bounded only by max_time has no step count)"
                 )
-            epochs = max(int(self.trainer.max_epochs or 1), 1)
-            kwargs[name] = int(total) if name == "total_steps" else max(int(total) // epochs, 1)
+            per_epoch = name == "steps_per_epoch"
+            kwargs[name] = self._optimizer_steps_per_epoch(func.__name__) if per_epoch else int(total)
             interval = "step"
         config: dict[str, Any] = {"scheduler": self.scheduler_factory(optimizer=optimizer, **kwargs),
                                   "interval": interval}  # fmt: skip
         if self.hparams.scheduler_monitor:
             config["monitor"] = self.hparams.scheduler_monitor
         return config
+
+    def _optimizer_steps_per_epoch(self, schedule: str) -> int:
+        """Optimiser steps in one training epoch on this rank: the trainer's batch count (after
+        ``limit_train_batches`` and the distributed sampler) over ``accumulate_grad_batches``.
+        Total steps / ``max_epochs`` would be wrong whenever ``max_steps`` ends the run first
+        (or alone, with ``max_epochs=-1``)."""
+        if self.trainer.train_dataloader is None:  # estimated_stepping_batches skips this when max_epochs=-1
+            self.trainer.fit_loop.setup_data()
+        batches = self.trainer.num_training_batches
+        if not math.isfinite(batches):
+            raise ConfigError(
+                f"model.scheduler={schedule} counts steps per epoch, but the training loader has no "
+                "length (an iterable dataset); give it a __len__ or use a schedule without steps_per_epoch"
+            )
+        return max(math.ceil(int(batches) / max(int(self.trainer.accumulate_grad_batches), 1)), 1)
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint["uavloc"] = {
