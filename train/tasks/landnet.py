@@ -23,7 +23,7 @@ from torch import nn
 from train.tasks.base import BaseTask
 from uavloc.errors import ConfigError
 from uavloc.io_atomic import write_json_atomic, write_text_atomic
-from uavloc.landing.metrics import BANDS, aircraft_errors, band_rmse, table3_markdown, table4_markdown
+from uavloc.landing.metrics import BANDS, aircraft_errors, band_rmse, rmse, table3_markdown, table4_markdown
 from uavloc.landing.pose import T_rc_from_outputs, aircraft_T_rb
 
 
@@ -152,7 +152,7 @@ class LandNetTask(BaseTask):
         if not result or not self.trainer.is_global_zero:
             return
         name = self.hparams.method_name
-        self.last_results = {"method": name, "bands": result["bands"]}
+        self.last_results = {"method": name, "bands": result["bands"], "approaches": self._per_approach(result)}
         out_dir = Path(self.trainer.default_root_dir)
         write_text_atomic(
             out_dir / "landnet_results.md",
@@ -162,6 +162,18 @@ class LandNetTask(BaseTask):
         write_json_atomic(out_dir / "landnet_results.json", self.last_results)
         if self.hparams.trajectory_plots:
             self.eval_figures = trajectory_figures(result["data"], result["T_est"], name)
+
+
+    def _per_approach(self, result: dict[str, Any]) -> dict[str, dict[str, float]]:
+        """Overall RMSE of each test approach, by folder name (paired comparisons of methods need them)."""
+        data, errors = result["data"], result["errors"]
+        dm = getattr(self.trainer, "datamodule", None)
+        folders = dm.splits().get("test", []) if hasattr(dm, "splits") else []
+        out = {}
+        for k in np.unique(data["approach"]):
+            name = Path(folders[int(k)]).name if int(k) < len(folders) else f"approach {int(k)}"
+            out[name] = rmse(errors, data["approach"] == k)
+        return out
 
 
 def trajectory_figures(data: dict[str, np.ndarray], T_est: np.ndarray, method: str) -> dict[str, Any]:
