@@ -152,7 +152,11 @@ class LandNetTask(BaseTask):
         if not result or not self.trainer.is_global_zero:
             return
         name = self.hparams.method_name
-        self.last_results = {"method": name, "bands": result["bands"], "approaches": self._per_approach(result)}
+        self.last_results = {
+            "method": name,
+            "bands": result["bands"],
+            "approaches": self._per_approach(result),
+        }
         out_dir = Path(self.trainer.default_root_dir)
         write_text_atomic(
             out_dir / "landnet_results.md",
@@ -162,7 +166,6 @@ class LandNetTask(BaseTask):
         write_json_atomic(out_dir / "landnet_results.json", self.last_results)
         if self.hparams.trajectory_plots:
             self.eval_figures = trajectory_figures(result["data"], result["T_est"], name)
-
 
     def _per_approach(self, result: dict[str, Any]) -> dict[str, dict[str, float]]:
         """Overall RMSE of each test approach, by folder name (paired comparisons of methods need them)."""
