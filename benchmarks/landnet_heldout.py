@@ -1,0 +1,149 @@
+"""Trained LandNet / PoseNet runs re-tested on a larger held-out set of approaches (Tables 3-4 + per approach).
+
+Three test approaches leave each comparison at the mercy of which three they are. This script takes
+finished runs (``logs/train/<run>``, e.g. from ``landnet_compare.py``), tests each one's best
+checkpoint with ``python -m train.eval`` (the real entry point) on every approach under ``--root``,
+and prints the overall and per-band tables plus each approach's ΔX and how many approaches each
+run wins against the first one. Render the held-out approaches once, in the training approaches'
+world (copy its ``maps`` folder so the map is the same) with seeds the training set did not use:
+
+    mkdir -p data/synth/landing_heldout12_seed1000 && cp -r data/synth/landing36_seed0/maps data/synth/landing_heldout12_seed1000/
+    .venv/bin/python -c "from datasets.landing.dataset import synthesize_approaches; \\
+        synthesize_approaches('data/synth/landing_heldout12_seed1000', approaches=12, seed=1000)"
+    .venv/bin/python benchmarks/landnet_heldout.py --root data/synth/landing_heldout12_seed1000 --tag 12 \\
+        bench36ap20cosnogeo_posenet_synth=PoseNet bench36ap20cosnogeo_landnet_synth=LandNet
+
+Output: logs/eval/heldout<tag>_<run>/ (metrics, landnet_results.json) and logs/benchmarks/landnet_heldout<tag>.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._common import format_table, machine  # noqa: E402
+from benchmarks.landnet_compare import geometric_jitter  # noqa: E402
+from uavloc.io_atomic import write_text_atomic  # noqa: E402
+from uavloc.landing.metrics import table3_markdown, table4_markdown  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_settings(run: Path) -> tuple[str, list[int]]:
+    """The experiment name and input size (height, width) ``run`` was trained with (its saved Hydra config)."""
+    import yaml
+
+    hydra_cfg, cfg = run / ".hydra" / "hydra.yaml", run / ".hydra" / "config.yaml"
+    if not hydra_cfg.is_file() or not cfg.is_file():
+        raise SystemExit(
+            f"{run}: no .hydra/hydra.yaml + config.yaml; pass a logs/train/<run> folder of `python -m train`"
+        )
+    experiment = yaml.safe_load(hydra_cfg.read_text())["hydra"]["runtime"]["choices"]["experiment"]
+    size = yaml.safe_load(cfg.read_text())["data"]["image_size"]
+    return str(experiment), [int(v) for v in size]
+
+
+def eval_command(run: Path, eval_name: str, root: Path, approaches: list[str]) -> list[str]:
+    experiment, (h, w) = run_settings(run)
+    best = run / "checkpoints" / "best.ckpt"
+    if not best.is_file():
+        raise SystemExit(f"{best}: missing; the run has not finished (or kept no best checkpoint)")
+    return [
+        sys.executable, "-m", "train.eval", f"experiment={experiment}", f"ckpt_path={best}", f"run_name={eval_name}",
+        f"data.root={root}", "data.synthesize_if_missing=false", f"data.test_approaches=[{','.join(approaches)}]",
+        f"data.image_size=[{h},{w}]", "data.num_workers=1", "callbacks.progress_bar=null",
+        "++trainer.enable_progress_bar=false", "+task_overrides.trajectory_plots=false",
+    ]  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument(
+        "runs", nargs="+", metavar="RUN=LABEL", help="finished runs under logs/train and their row labels"
+    )
+    ap.add_argument("--root", type=Path, required=True, help="folder of held-out approach_* folders")
+    ap.add_argument("--tag", default="", help="eval runs are logs/eval/heldout<tag>_<run>")
+    ap.add_argument("--parallel", type=int, default=2, help="evaluations at once (each single-threaded)")
+    ap.add_argument("--collect-only", action="store_true", help="only tabulate finished evaluations")
+    args = ap.parse_args()
+    root = args.root.resolve()
+    approaches = sorted(p.name for p in root.glob("approach_*") if p.is_dir())
+    if not approaches:
+        raise SystemExit(f"--root {root}: no approach_* folders; render some (see this script's docstring)")
+    runs: list[tuple[Path, str, str]] = []
+    for item in args.runs:
+        name, sep, label = item.partition("=")
+        if not sep or not label:
+            raise SystemExit(f"{item!r}: write RUN=LABEL, e.g. bench36ap20cosnogeo_landnet_synth=LandNet")
+        run = ROOT / "logs" / "train" / name
+        if not run.is_dir():
+            raise SystemExit(f"{run}: no such run folder")
+        runs.append((run, f"heldout{args.tag}_{name}", label))
+    if not args.collect_only:
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+        logs = ROOT / "logs" / "benchmarks"
+        logs.mkdir(parents=True, exist_ok=True)
+        pending = list(runs)
+        while pending:
+            batch, pending = pending[: max(args.parallel, 1)], pending[max(args.parallel, 1) :]
+            procs = []
+            for run, eval_name, _ in batch:
+                fh = open(logs / f"{eval_name}.log", "w")
+                cmd = eval_command(run, eval_name, root, approaches)
+                procs.append(
+                    (
+                        eval_name,
+                        subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=fh, stderr=subprocess.STDOUT),
+                        fh,
+                    )
+                )
+            for eval_name, proc, fh in procs:
+                proc.wait()
+                fh.close()
+                print(f"{eval_name}: exit {proc.returncode}", flush=True)
+    overall, bands, per_approach, info = {}, {}, {}, []
+    for run, eval_name, label in runs:
+        path = ROOT / "logs" / "eval" / eval_name / "landnet_results.json"
+        if not path.is_file():
+            print(f"{label}: no results ({path} missing; see logs/benchmarks/{eval_name}.log)")
+            continue
+        res = json.loads(path.read_text())
+        overall[label], bands[label], per_approach[label] = (
+            res["bands"]["all"],
+            res["bands"],
+            res["approaches"],
+        )
+        info.append(f"- {label}: `{run.name}`, {geometric_jitter(run)}")
+    labels = list(per_approach)
+    rows = [[a] + [per_approach[m].get(a, {}).get("dx_m", float("nan")) for m in labels] for a in approaches]
+    wins = []
+    if len(labels) > 1:
+        first = labels[0]
+        for m in labels[1:]:
+            common = [a for a in approaches if a in per_approach[m] and a in per_approach[first]]
+            for key in ("dx_m", "dy_m", "dz_m", "dyaw_deg"):
+                better = sum(per_approach[m][a][key] < per_approach[first][a][key] for a in common)
+                wins.append(
+                    f"- {m} has a lower {key} RMSE than {first} on {better} of {len(common)} approaches"
+                )
+    text = (
+        f"# LandNet / PoseNet runs on {len(approaches)} held-out approaches\n\nMachine: {machine()}. Held-out "
+        f"approaches: {root} ({', '.join(approaches)}); each run's best checkpoint, tested with train.eval.\n\n"
+        f"## Overall (Table 3 layout)\n\n{table3_markdown(overall)}\n"
+        f"## By flight height (Table 4 layout)\n\n{table4_markdown(bands)}\n"
+        f"## ΔX RMSE (m) per approach\n\n{format_table(['approach', *labels], rows)}\n\n"
+        + "\n".join(wins + [""] + info)
+        + "\n"
+    )
+    print(text)
+    write_text_atomic(ROOT / "logs" / "benchmarks" / f"landnet_heldout{args.tag}.md", text)
+
+
+if __name__ == "__main__":
+    main()
