@@ -8,6 +8,7 @@ and the field. Images and depth are decoded lazily per frame.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -245,12 +246,28 @@ class Sequence:
 
 
 def find_sequences(root: str | Path) -> list[Path]:
-    """Every folder under ``root`` holding a complete manifest (reads manifests only, never images)."""
+    """Every folder under ``root`` holding a complete manifest (reads manifests only, never images).
+
+    Symlinked folders are followed (a test set is often assembled from links to approach folders;
+    ``Path.rglob`` skips them before Python 3.13), each real folder once, so a link cycle ends."""
     out = []
-    for m in sorted(Path(root).rglob("manifest.json")):
+    for m in sorted(_manifests_following_links(Path(root))):
         try:
             if '"uavloc.geoloc_sequence"' in m.read_text(encoding="utf-8") and read_manifest(m.parent):
                 out.append(m.parent)
         except DataError:
             continue
     return out
+
+
+def _manifests_following_links(root: Path) -> list[Path]:
+    manifests, seen = [], set()
+    for folder, dirs, files in os.walk(root, followlinks=True):
+        real = os.path.realpath(folder)
+        if real in seen:
+            dirs[:] = []  # already walked under another name (or a link back up the tree)
+            continue
+        seen.add(real)
+        if "manifest.json" in files:
+            manifests.append(Path(folder) / "manifest.json")
+    return manifests

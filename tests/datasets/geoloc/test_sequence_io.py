@@ -153,3 +153,12 @@ def test_writer_refuses_bad_frames(tmp_path):
     with pytest.raises(DataError, match="not written yet"):
         w.finalize()
     shutil.rmtree(tmp_path / "s")
+
+
+def test_find_sequences_follows_symlinked_folders_once(tmp_path):
+    real = _write(tmp_path / "data" / "s", _frames(2))
+    picked = tmp_path / "picked"
+    picked.mkdir()
+    (picked / "s_link").symlink_to(real, target_is_directory=True)
+    (picked / "loop").symlink_to(picked, target_is_directory=True)  # a cycle must not hang the walk
+    assert find_sequences(picked) == [picked / "s_link"]
