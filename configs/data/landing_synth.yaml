@@ -23,13 +23,16 @@ image_size: [128, 160]
 # Training augmentation (datasets/landing/augment.py); enabled=false turns it all off.
 augment:
   enabled: true
-  # Geometric jitter is off: on the synthetic approaches the paper's (geometry=image rotation_deg=3.0
-  # crop_scale=[0.85,1.0], which leaves the label unchanged) made both models' pitch error 2.7-3.9x
-  # and their ΔX up to 1.5x larger, and the label-exact one (geometry=camera rotation_deg=3.0
-  # pan_tilt_deg=2.0) did not beat none (docs/landnet.md, 2026-12-17).
+  # Label-exact geometric jitter (geometry=camera): the camera turned by a random roll and pan/tilt,
+  # the image warped through the lens model and the label turned with it. On 12 held-out synthetic
+  # approaches at 40 epochs it cut LandNet's ΔX from 38.6 to 20.4 / 27.8 m (two seeds) and
+  # PoseNet's from 25.5 to 19.3 m against no jitter, and every other axis too (docs/landnet.md,
+  # "Label-exact jitter at 40 epochs").
+  # The paper's (geometry=image rotation_deg=3.0 crop_scale=[0.85,1.0]) leaves the label unchanged,
+  # so every augmented label is wrong; rotation_deg=0.0 pan_tilt_deg=0.0 turns the jitter off.
   geometry: camera  # image: affine, label unchanged (paper); camera: turned camera, label turned too
-  rotation_deg: 0.0 # roll, uniform in [-r, r] (image: about the image centre; camera: the optical axis)
-  pan_tilt_deg: 0.0 # geometry=camera only: pan and tilt, each uniform in [-p, p]
+  rotation_deg: 3.0 # roll, uniform in [-r, r] (image: about the image centre; camera: the optical axis)
+  pan_tilt_deg: 2.0 # geometry=camera only: pan and tilt, each uniform in [-p, p]
   crop_scale: [1.0, 1.0] # geometry=image only: side of the crop as a fraction of the image
   brightness: 0.3
   contrast: 0.3

@@ -33,12 +33,12 @@ LUMA = np.array([0.299, 0.587, 0.114], np.float32)
 class LandingAugment:
     """Probabilities and ranges of every augmentation; all off gives a plain resize."""
 
-    # Geometric jitter is off by default (measured in docs/landnet.md): the paper's is geometry="image",
-    # rotation_deg=3, crop_scale=(0.85, 1); the label-exact one geometry="camera" with rotation/pan_tilt.
+    # The default is the label-exact jitter of configs/data/landing_synth.yaml (measured in
+    # docs/landnet.md); the paper's is geometry="image", rotation_deg=3, crop_scale=(0.85, 1).
     geometry: str = "camera"  # "image": affine, label unchanged (paper); "camera": turned camera + label
-    rotation_deg: float = 0.0  # uniform in [-r, r] about the image centre ("camera": the optical axis)
+    rotation_deg: float = 3.0  # uniform in [-r, r] about the image centre ("camera": the optical axis)
     crop_scale: tuple[float, float] = (1.0, 1.0)  # side of the crop as a fraction of the image ("image")
-    pan_tilt_deg: float = 0.0  # "camera": pan and tilt, each uniform in [-p, p]
+    pan_tilt_deg: float = 2.0  # "camera": pan and tilt, each uniform in [-p, p]
     brightness: float = 0.3  # factor uniform in [1-b, 1+b]
     contrast: float = 0.3
     saturation: float = 0.3

@@ -88,11 +88,13 @@ def test_augmentation_is_seeded_and_identity_when_off():
     off = LandingAugment(geometry="image", rotation_deg=0, crop_scale=(1, 1), **NO_COLOUR)
     same, _ = off(img, (80, 64), np.random.default_rng(1))
     assert np.allclose(same, img / 255.0, atol=1e-6)  # an identity warp
-    plain, R0 = LandingAugment(**NO_COLOUR)(
+    plain, R0 = LandingAugment(rotation_deg=0.0, pan_tilt_deg=0.0, **NO_COLOUR)(
         img, (80, 64), np.random.default_rng(1)
-    )  # the default: no geometric jitter, no resampling, the label as it is
+    )  # camera geometry with no turn: no resampling, the label as it is
     assert np.allclose(plain, img / 255.0, atol=1e-6) and np.array_equal(R0, np.eye(3))
-    grey, _ = LandingAugment(grey_p=1.0, fog_p=0.0)(img, (80, 64), np.random.default_rng(2))
+    grey, _ = LandingAugment(rotation_deg=0.0, pan_tilt_deg=0.0, grey_p=1.0, fog_p=0.0)(
+        img, (80, 64), np.random.default_rng(2)
+    )
     assert np.array_equal(grey[..., 0], grey[..., 2])
     # a pure rotation by r degrees moves a corner-offset point by r about the centre (cv2 reference)
     M = LandingAugment(rotation_deg=10, crop_scale=(1, 1)).affine(80, 64, 80, 64, np.random.default_rng(3))
@@ -159,3 +161,20 @@ def test_camera_geometry_item_keeps_the_position_and_turns_the_attitude(tiny_lan
         LandingAugment(geometry="camera", crop_scale=(0.85, 1.0))
     with pytest.raises(ConfigError, match="geometry"):
         LandingAugment(geometry="zoom")
+
+
+def test_config_and_class_defaults_are_one_augmentation():
+    """configs/data/landing_synth.yaml and LandingAugment() give the same jitter (label-exact, turned)."""
+    import dataclasses
+
+    import yaml
+
+    from tests.conftest import REPO_ROOT
+
+    cfg = yaml.safe_load((REPO_ROOT / "configs" / "data" / "landing_synth.yaml").read_text())["augment"]
+    default = LandingAugment()
+    for field in dataclasses.fields(LandingAugment):
+        want = getattr(default, field.name)
+        got = cfg[field.name]
+        assert (tuple(got) if isinstance(want, tuple) else got) == want, field.name
+    assert default.geometry == "camera" and default.rotation_deg > 0 and default.pan_tilt_deg > 0
