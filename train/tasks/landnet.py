@@ -174,7 +174,10 @@ class LandNetTask(BaseTask):
         folders = dm.splits().get("test", []) if hasattr(dm, "splits") else []
         out = {}
         for k in np.unique(data["approach"]):
-            name = Path(folders[int(k)]).name if int(k) < len(folders) else f"approach {int(k)}"
+            folder = Path(folders[int(k)]) if int(k) < len(folders) else None
+            name = folder.name if folder is not None else f"approach {int(k)}"
+            if name in out and folder is not None:  # same folder name under two parents
+                name = str(folder)
             out[name] = rmse(errors, data["approach"] == k)
         return out
 
