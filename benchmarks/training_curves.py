@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import format_table  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks._common import format_table  # noqa: E402
 
 
 def epoch_curves(run: Path, tags: list[str]) -> dict[str, dict[int, float]]:
