@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from tests.conftest import REPO_ROOT, TINY_PILOT, TINY_SEGMAP, run_module
 
@@ -114,7 +115,7 @@ def test_user_errors_are_one_line(args, message, tmp_path, tiny_segment_root):
 
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory, tiny_segment_root):
-    """One tiny real training run (2 epochs) shared by the eval/export/runtime tests."""
+    """One tiny real training run (2 epochs, with the weight EMA) shared by the eval/export/runtime tests."""
     logs = tmp_path_factory.mktemp("logs")
     result = run_module(
         "train",
@@ -122,6 +123,8 @@ def trained_run(tmp_path_factory, tiny_segment_root):
         f"paths.log_dir={logs}",
         f"data.root={tiny_segment_root}",
         "trainer.max_epochs=2",
+        "callbacks=ema",
+        "callbacks.ema.decay=0.5",
         *TINY_SEGMAP,
     )
     assert result.returncode == 0, result.stderr[-3000:]
@@ -138,6 +141,27 @@ def test_train_writes_checkpoints_logs_and_metrics(trained_run):
         assert key in result["metrics"], key
     assert 0.0 <= result["metrics"]["test/roc_auc"] <= 1.0
     assert Path(result["best_checkpoint"]).name == "best.ckpt"
+
+
+def test_the_test_after_training_scores_the_averaged_weights_eval_loads(trained_run, tiny_segment_root):
+    run = trained_run / "train" / "segmap_synth"
+    best = torch.load(run / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=True)
+    assert "current_model_state" in best  # the EMA ran: state_dict is the average, the raw weights beside it
+    result = run_module(
+        "train.eval",
+        "experiment=segmap_synth",
+        "ckpt_path=best",
+        "run_name=ema_check",
+        f"train_dir={run}",
+        f"paths.log_dir={trained_run}",
+        f"data.root={tiny_segment_root}",
+        *TINY_SEGMAP,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    trained = json.loads((run / "metrics.json").read_text())["metrics"]
+    evaluated = json.loads((trained_run / "eval" / "ema_check" / "metrics.json").read_text())["metrics"]
+    for key in ("test/roc_auc", "test/top1", "test/eigen_roc_auc"):
+        assert evaluated[key] == pytest.approx(trained[key], abs=1e-6), key
 
 
 def test_fresh_run_into_a_used_folder_is_refused(trained_run, tiny_segment_root):
