@@ -76,6 +76,17 @@ def geometric_jitter(run: Path) -> str:
     return f"image jitter (label unchanged): rotation {roll:g} deg, crop {crop[0]:g}-{crop[1]:g}"
 
 
+def weight_ema(run: Path) -> str:
+    """ ", weight EMA decay d" when the run trained with ``callbacks=ema``, else ""."""
+    import yaml
+
+    cfg = run / ".hydra" / "config.yaml"
+    ema = (
+        ((yaml.safe_load(cfg.read_text()) or {}).get("callbacks") or {}).get("ema") if cfg.is_file() else None
+    )
+    return f", weight EMA decay {float(ema['decay']):g}" if ema else ""
+
+
 def lightning_duration(minutes: int) -> str:
     """``minutes`` as Lightning's ``max_time`` string DD:HH:MM:SS (it rejects 115 in the minutes field)."""
     days, rest = divmod(minutes, 24 * 60)
@@ -190,7 +201,7 @@ def main() -> None:
         )
         info.append(
             f"- {name}: {parameters_m(run):.1f} M parameters, last-epoch val rmse_position_m "
-            f"{m.get('val/rmse_position_m', float('nan')):.1f}, {geometric_jitter(run)}"
+            f"{m.get('val/rmse_position_m', float('nan')):.1f}, {geometric_jitter(run)}{weight_ema(run)}"
             + (f", wall {walls[e] / 60:.1f} min" if e in walls else "")
         )
     h, w = args.image_size

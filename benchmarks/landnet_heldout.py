@@ -28,7 +28,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._common import format_table, machine  # noqa: E402
-from benchmarks.landnet_compare import geometric_jitter  # noqa: E402
+from benchmarks.landnet_compare import geometric_jitter, weight_ema  # noqa: E402
 from uavloc.io_atomic import write_text_atomic  # noqa: E402
 from uavloc.landing.metrics import table3_markdown, table4_markdown  # noqa: E402
 
@@ -119,7 +119,7 @@ def main() -> None:
             res["bands"],
             res["approaches"],
         )
-        info.append(f"- {label}: `{run.name}`, {geometric_jitter(run)}")
+        info.append(f"- {label}: `{run.name}`, {geometric_jitter(run)}{weight_ema(run)}")
     labels = list(per_approach)
     rows = [[a] + [per_approach[m].get(a, {}).get("dx_m", float("nan")) for m in labels] for a in approaches]
     wins = []
