@@ -1,10 +1,12 @@
-"""callbacks=ema: the checkpoint holds a float64-checked EMA, test after fit scores it, resume is exact."""
+"""callbacks=ema: the checkpoint holds the EMA (float64 reference, timm's decay schedule), the test after fit
+scores it, resume is exact."""
 
 from __future__ import annotations
 
 import pytest
 import pytorch_lightning as pl
 import torch
+from timm.utils.model_ema import ModelEmaV3
 from torch import nn
 from torch.utils.data import DataLoader, TensorDataset
 
@@ -12,7 +14,7 @@ from train.callbacks import EMAWeights
 from train.checkpoint_io import AtomicCheckpointIO
 from uavloc.errors import ConfigError
 
-DECAY = 0.8
+DECAY = 0.6  # low enough that the warm-up reaches the cap within the 6 steps
 
 
 class Regressor(pl.LightningModule):
@@ -76,31 +78,34 @@ def _trainer(tmp_path, callbacks, **kw):
     )
 
 
-def _reference_ema(states):
-    """float64 EMA of the float tensors: the first update copies, then avg = d*avg + (1-d)*w.
-
-    (Integer buffers such as BatchNorm's step count are left out: only momentum=None reads them.)
-    """
-    floats = [k for k, v in states[0].items() if v.is_floating_point()]
-    avg = {k: states[0][k].clone() for k in floats}
-    for state in states[1:]:
-        for k in floats:
-            avg[k] = DECAY * avg[k] + (1 - DECAY) * state[k]
+def _reference_ema(states, warmup_power):
+    """float64 EMA with timm's ModelEmaV3 decay at each optimizer step (its first step copies);
+    integer buffers (BatchNorm's step count) follow the model."""
+    timm_ema = ModelEmaV3(
+        nn.Linear(1, 1), decay=DECAY, use_warmup=warmup_power is not None, warmup_power=warmup_power or 1.0
+    )
+    avg = {k: v.clone() for k, v in states[0].items()}
+    for step, state in enumerate(states[1:], start=2):
+        d = timm_ema.get_decay(step)
+        for k, v in state.items():
+            avg[k] = d * avg[k] + (1 - d) * v if v.is_floating_point() else v.clone()
     return avg
 
 
-def test_checkpoint_holds_the_ema_and_test_after_fit_scores_it(tmp_path):
+@pytest.mark.parametrize("warmup_power", [0.75, None])
+def test_checkpoint_holds_the_ema_and_test_after_fit_scores_it(tmp_path, warmup_power):
     pl.seed_everything(0)
     model, recorder = Regressor(), RawRecorder()
     ckpt = pl.callbacks.ModelCheckpoint(dirpath=tmp_path / "ckpt", filename="best", monitor="val/loss")
-    trainer = _trainer(tmp_path, [recorder, EMAWeights(decay=DECAY), ckpt], max_epochs=2)
+    ema = EMAWeights(decay=DECAY, warmup_power=warmup_power)
+    trainer = _trainer(tmp_path, [recorder, ema, ckpt], max_epochs=2)
     data = _data()
     trainer.fit(model, train_dataloaders=data, val_dataloaders=data)
     assert len(recorder.states) == 6
     saved = torch.load(ckpt.best_model_path, map_location="cpu", weights_only=True)
-    reference = _reference_ema(recorder.states[: saved["global_step"]])
+    reference = _reference_ema(recorder.states[: saved["global_step"]], warmup_power)
     for k, v in reference.items():
-        torch.testing.assert_close(saved["state_dict"][k].double(), v, rtol=1e-5, atol=1e-6, msg=k)
+        torch.testing.assert_close(saved["state_dict"][k].to(v.dtype), v, rtol=1e-5, atol=1e-6, msg=k)
     raw = recorder.states[saved["global_step"] - 1]
     assert not torch.allclose(
         saved["current_model_state"]["net.0.weight"].double(), reference["net.0.weight"]
@@ -110,7 +115,7 @@ def test_checkpoint_holds_the_ema_and_test_after_fit_scores_it(tmp_path):
     # The test pass scores the averaged weights the checkpoint (and so export) holds.
     trainer.test(model, dataloaders=data, ckpt_path=ckpt.best_model_path, verbose=False)
     check = Regressor().double()
-    check.load_state_dict(reference, strict=False)
+    check.load_state_dict(reference)
     check.eval()
     x, y = data.dataset.tensors
     with torch.no_grad():
@@ -141,7 +146,7 @@ def test_resume_restores_both_the_raw_weights_and_the_average(tmp_path):
             torch.testing.assert_close(resumed[key][name], tensor, msg=f"{key}.{name}")
 
 
-def test_refuses_a_model_with_its_own_ema_and_a_bad_decay(tmp_path):
+def test_refuses_a_model_with_its_own_ema_and_bad_settings(tmp_path):
     model = Regressor()
     model.ema_net = nn.Linear(1, 1)
     trainer = _trainer(tmp_path, [EMAWeights()], max_epochs=1)
@@ -149,3 +154,5 @@ def test_refuses_a_model_with_its_own_ema_and_a_bad_decay(tmp_path):
         trainer.fit(model, train_dataloaders=_data())
     with pytest.raises(ConfigError, match="decay"):
         EMAWeights(decay=1.0)
+    with pytest.raises(ConfigError, match="warmup_power"):
+        EMAWeights(warmup_power=0.0)
