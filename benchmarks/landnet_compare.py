@@ -77,14 +77,17 @@ def geometric_jitter(run: Path) -> str:
 
 
 def weight_ema(run: Path) -> str:
-    """ ", weight EMA decay d" when the run trained with ``callbacks=ema``, else ""."""
+    """ ", weight EMA decay d (warm-up ...)" when the run trained with ``callbacks=ema``, else ""."""
     import yaml
 
     cfg = run / ".hydra" / "config.yaml"
     ema = (
         ((yaml.safe_load(cfg.read_text()) or {}).get("callbacks") or {}).get("ema") if cfg.is_file() else None
     )
-    return f", weight EMA decay {float(ema['decay']):g}" if ema else ""
+    if not ema:
+        return ""
+    power = ema.get("warmup_power")  # runs before the warm-up existed had none: a constant decay
+    return f", weight EMA decay {float(ema['decay']):g} ({'constant' if power is None else f'warm-up power {power:g}'})"
 
 
 def lightning_duration(minutes: int) -> str:
