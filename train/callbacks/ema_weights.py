@@ -6,8 +6,8 @@ use it), keeping the raw weights under ``current_model_state`` for resume. Two t
 ``EMAWeightAveraging`` does wrong for us, hence this class:
 
 - a constant decay: the first update copies the random initial weights, and at 0.999 they still
-  weigh 0.999**n after n steps (29 % after 1225 steps; a LandNet validated on that average at epoch 7
-  was 590 m off). Here the decay warms up as in timm's ModelEmaV3,
+  weigh 0.999**n after n steps (25 % after 1400 steps, where a LandNet validated on that average
+  at epoch 7 was 590 m off, against 79 m for its raw weights). Here the decay warms up as in timm's ModelEmaV3,
   ``min(decay, 1 - (1 + n) ** -warmup_power)``, so the average's memory grows with the run.
 - when ``trainer.test(ckpt_path=best)`` runs after ``fit`` (our ``test=true``), its
   ``on_load_checkpoint`` loads the raw weights back, so the test scored weights that no exported
