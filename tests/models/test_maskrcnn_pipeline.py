@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from tests.conftest import TINY_MASKRCNN, run_module
 from uavloc.model import read_metadata
 
 
+@pytest.mark.slow
 def test_train_eval_export_segment(tmp_path, tiny_indoor_root):
     data = [*TINY_MASKRCNN, f"data.annotations={tiny_indoor_root / 'annotations.json'}"]
     logs = f"paths.log_dir={tmp_path}"

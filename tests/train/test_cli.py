@@ -250,6 +250,7 @@ def test_export_refuses_a_checkpoint_of_another_family_and_a_missing_file(traine
     assert result.returncode == 2 and "not a readable checkpoint" in result.stderr
 
 
+@pytest.mark.slow
 def test_pilot_train_eval_with_baselines_and_export(tmp_path, tiny_world_root):
     common = [f"paths.log_dir={tmp_path}", f"data.root={tiny_world_root}", *TINY_PILOT]
     trained = run_module(

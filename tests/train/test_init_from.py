@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from tests.conftest import TINY_SEGMAP, run_module
@@ -44,6 +45,7 @@ def test_init_from_loads_matching_weights_and_starts_a_fresh_schedule(tmp_path, 
     assert after["global_step"] == base["global_step"]  # one epoch of its own, not base's + one
 
 
+@pytest.mark.slow
 def test_init_from_refuses_another_family_and_resume_together(tmp_path, tiny_segment_root):
     assert _train(tmp_path, tiny_segment_root, "base").returncode == 0
     base_ckpt = tmp_path / "train" / "base" / "checkpoints" / "last.ckpt"

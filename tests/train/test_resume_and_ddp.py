@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 import torch
 
 from tests.conftest import TINY_SEGMAP, run_module
@@ -24,6 +25,7 @@ def _train(logs, root, run_name, *extra):
     assert result.returncode == 0, result.stderr[-3000:]
 
 
+@pytest.mark.slow
 def test_resume_from_last_equals_the_uninterrupted_run(tmp_path, tiny_segment_root):
     _train(tmp_path, tiny_segment_root, "straight", "trainer.max_epochs=2")
     straight = read_checkpoint(tmp_path / "train" / "straight" / "checkpoints" / "last.ckpt")
@@ -39,6 +41,7 @@ def test_resume_from_last_equals_the_uninterrupted_run(tmp_path, tiny_segment_ro
         assert torch.equal(tensor, resumed["state_dict"][name]), f"{name} differs after resume"
 
 
+@pytest.mark.slow
 def test_ddp_two_gloo_processes_agree(tmp_path, tiny_segment_root):
     _train(tmp_path, tiny_segment_root, "ddp", "trainer=ddp_cpu", "trainer.max_epochs=1")
     record = json.loads((tmp_path / "train" / "ddp" / "rank_checksums.json").read_text())
