@@ -1,4 +1,5 @@
-"""Mask R-CNN-lite end to end as a user runs it: train (1 tiny epoch) -> train.eval -> export -> uavloc segment."""
+"""Mask R-CNN-lite end to end as a user runs it: train (1 tiny epoch) -> train.eval -> export -> uavloc segment
+(slow: `make test-slow`)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""ckpt_path=last resumes exactly; DDP on two gloo CPU processes trains and every rank agrees."""
+"""ckpt_path=last resumes exactly; DDP on two gloo CPU processes trains and every rank agrees (slow: `make test-slow`)."""
 
 from __future__ import annotations
 
