@@ -24,7 +24,8 @@ ckpt_path: null
 # Fine-tune: start from the weights of a .ckpt of the same family (tensors matched by name and shape),
 # with a fresh optimizer, schedule and step count. Not with ckpt_path.
 init_from: null
-# A fresh run into a folder that already holds checkpoints is refused unless this is true.
+# A fresh run into a folder that already holds checkpoints is refused unless this is true; then the
+# earlier run's checkpoints/, tensorboard/, plots/ and metrics are removed before fitting.
 overwrite: false
 # The metric ModelCheckpoint keeps the best of (experiments set their own).
 monitor:

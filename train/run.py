@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import shutil
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -89,6 +90,32 @@ def require_experiment(cfg: DictConfig) -> None:
         raise ConfigError(f"no experiment chosen: pass experiment=<name>, one of {', '.join(names)}")
 
 
+# What a training run writes into its folder; Hydra's own .hydra/ and log file belong to the new run.
+RUN_PRODUCTS = ("checkpoints", "tensorboard", "plots", "metrics.json", "rank_checksums.json")
+
+
+def clear_previous_run(output_dir: Path) -> list[str]:
+    """Remove an earlier run's products before ``overwrite=true`` starts afresh in its folder.
+
+    Without this the new run's TensorBoard events land beside the old ones (TensorBoard and
+    ``benchmarks/training_curves.py`` then draw both as one curve) and stale ``epoch=*.ckpt`` files
+    stay next to the new ``best.ckpt``. Returns the names removed.
+    """
+    removed = []
+    for name in RUN_PRODUCTS:
+        path = output_dir / name
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        elif path.exists() or path.is_symlink():
+            path.unlink()
+        else:
+            continue
+        removed.append(name)
+    if removed:
+        log.info("overwrite=true: removed the previous run's %s from %s", ", ".join(removed), output_dir)
+    return removed
+
+
 def train(cfg: DictConfig) -> dict[str, Any]:
     """Fit ``cfg.model`` on ``cfg.data``; optionally test the best checkpoint; write metrics.json."""
     require_experiment(cfg)
@@ -119,6 +146,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         log.info(
             "init_from %s: %d tensors loaded, %d kept fresh %s", init_path, loaded, len(skipped), skipped[:5]
         )
+    if ckpt_path is None and cfg.get("overwrite", False) and cfg.get("train", True) and not is_child_rank():
+        clear_previous_run(output_dir)  # after the config, data and model built: a bad run keeps the old one
     trainer = build_trainer(cfg)
     if cfg.get("train", True):
         trainer.fit(task, datamodule=datamodule, ckpt_path=str(ckpt_path) if ckpt_path else None)

@@ -175,6 +175,31 @@ def test_fresh_run_into_a_used_folder_is_refused(trained_run, tiny_segment_root)
     assert result.returncode == 2 and "resume with ckpt_path=last" in result.stderr
 
 
+def test_overwrite_starts_the_folder_afresh(tmp_path, tiny_segment_root):
+    run = tmp_path / "train" / "again"
+    (run / "tensorboard").mkdir(parents=True)
+    stale_events = run / "tensorboard" / "events.out.tfevents.1.stale"
+    stale_events.write_bytes(b"an earlier run")
+    (run / "checkpoints").mkdir()
+    stale_ckpt = run / "checkpoints" / "epoch=41-step=999.ckpt"
+    stale_ckpt.write_bytes(b"an earlier run")
+    result = run_module(
+        "train",
+        "experiment=segmap_synth",
+        f"paths.log_dir={tmp_path}",
+        f"data.root={tiny_segment_root}",
+        "run_name=again",
+        "overwrite=true",
+        "test=false",
+        "trainer.max_epochs=1",
+        *TINY_SEGMAP,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert not stale_events.exists() and not stale_ckpt.exists()
+    assert len(list((run / "tensorboard").glob("events.out.tfevents.*"))) == 1
+    assert (run / "checkpoints" / "last.ckpt").is_file()
+
+
 def test_eval_writes_metrics_for_the_chosen_split(trained_run, tiny_segment_root):
     result = run_module(
         "train.eval",
