@@ -33,6 +33,21 @@ def resolve_or_explain(cfg: DictConfig) -> None:
         raise ConfigError(f"config key '{exc.full_key}': {exc.msg}") from None
 
 
+def check_factories(cfg: DictConfig) -> None:
+    """``model.optimizer`` / ``model.scheduler`` must be ``_target_`` nodes (or null for no schedule).
+
+    A shell that brace-expands an unquoted ``model.scheduler={...}`` hands Hydra a plain string,
+    which otherwise fails only once fitting has started.
+    """
+    for key in ("optimizer", "scheduler"):
+        node = OmegaConf.select(cfg, f"model.{key}", default=None)
+        if node is not None and not isinstance(node, DictConfig):
+            raise ConfigError(
+                f"model.{key}={node!r} is not a config node: give one with _target_ and _partial_: true "
+                f"(in a shell, quote a braced override so it is not brace-expanded: 'model.{key}={{...}}')"
+            )
+
+
 def check_targets(cfg: Any, path: str = "") -> None:
     """Walk ``cfg``; for every ``_target_`` node check its keys against the target's signature."""
     if isinstance(cfg, DictConfig):

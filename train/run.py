@@ -16,7 +16,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from train.checkpoint import check_family, init_weights, load_task, resolve_checkpoint
-from train.config_check import check_targets, resolve_or_explain
+from train.config_check import check_factories, check_targets, resolve_or_explain
 from uavloc.errors import ConfigError, UavlocError
 from uavloc.io_atomic import write_json_atomic
 
@@ -40,6 +40,7 @@ def is_child_rank() -> bool:
 def validate(cfg: DictConfig) -> None:
     """Resolve interpolations and check every ``_target_`` node's keys (one-line errors)."""
     resolve_or_explain(cfg)
+    check_factories(cfg)
     check_targets(cfg)
 
 

@@ -98,6 +98,7 @@ def test_warmup_cosine_replaces_a_task_s_own_schedule(experiment, tmp_path, requ
             ],
             "set trainer.max_epochs or trainer.max_steps",
         ),
+        (["experiment=segmap_synth", "model.scheduler=eta_min:0.00001"], "model.scheduler='eta_min:0.00001'"),
         ([], "no experiment chosen"),
     ],
 )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from omegaconf import OmegaConf
 
-from train.config_check import check_targets, resolve_or_explain
+from train.config_check import check_factories, check_targets, resolve_or_explain
 from uavloc.errors import ConfigError
 
 
@@ -42,3 +42,14 @@ def test_bad_target_and_missing_value():
         check_targets(OmegaConf.create({"opt": {"_target_": "torch.optim.Adamm"}}))
     with pytest.raises(ConfigError, match=r"'data.root' has no value"):
         resolve_or_explain(OmegaConf.create({"data": {"root": "???"}}))
+
+
+def test_a_brace_expanded_scheduler_string_is_refused_and_null_or_a_node_pass():
+    with pytest.raises(ConfigError, match=r"model.scheduler='T_max:60' is not a config node.*quote"):
+        check_factories(OmegaConf.create({"model": {"scheduler": "T_max:60"}}))
+    with pytest.raises(ConfigError, match=r"model.optimizer=.*is not a config node"):
+        check_factories(OmegaConf.create({"model": {"optimizer": ["a", "b"]}}))
+    check_factories(
+        OmegaConf.create({"model": {"scheduler": None, "optimizer": {"_target_": "torch.optim.Adam"}}})
+    )
+    check_factories(OmegaConf.create({"trainer": {}}))  # no model yet: require_experiment reports that
