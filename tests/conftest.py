@@ -130,21 +130,20 @@ TINY_LANDING = [
 ]
 
 
+# Three 4-frame 80x64 runway approaches on a small airfield map (`synthesize_approaches` keywords).
+TINY_LANDING_SYNTH = dict(
+    approaches=3, frames=4, width=80, height=64, start_ft=120.0, align_ft=60.0, ir_every=3, log=None,
+    world={"size_m": [2048.0, 512.0], "dsm_res_m": 4.0, "ortho": {"res_m": 2.0, "band_rows": 128, "margin_m": 32}},
+)  # fmt: skip
+
+
 @pytest.fixture(scope="session")
 def tiny_landing_root(tmp_path_factory) -> Path:
     """Three 4-frame 80x64 runway approaches (one per split) on a small airfield map."""
     from datasets.landing.dataset import synthesize_approaches
 
     root = tmp_path_factory.mktemp("landing") / "tiny"
-    world = {
-        "size_m": [2048.0, 512.0],
-        "dsm_res_m": 4.0,
-        "ortho": {"res_m": 2.0, "band_rows": 128, "margin_m": 32},
-    }
-    synthesize_approaches(
-        str(root), approaches=3, frames=4, width=80, height=64, start_ft=120.0, align_ft=60.0, world=world,
-        ir_every=3, log=None,
-    )  # fmt: skip
+    synthesize_approaches(str(root), **TINY_LANDING_SYNTH)
     return root
 
 

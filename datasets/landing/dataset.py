@@ -240,6 +240,7 @@ def synthesize_approaches(
     start_ft: float = 515.0,
     align_ft: float = 300.0,
     world: Mapping[str, Any] | None = None,
+    shard: Sequence[int] = (0, 1),
     log: Any = print,
 ) -> list[Path]:
     """Render ``approaches`` seeded runway approaches (`datasets.synth.approach`) into ``root/approach_XXX``.
@@ -247,9 +248,16 @@ def synthesize_approaches(
     The camera is the Table 2 calibration scaled to ``width`` (same field of view); every ``ir_every``-th
     approach is IR-like and every ``fog_every``-th foggy (0 = none). ``world`` overrides the map's
     `WorldConfig` (``size_m``, ``dsm_res_m``, ``ortho_res_m``) for small test maps.
+    ``shard=(i, n)`` renders only the approaches ``k`` with ``k % n == i``, so ``n`` processes can
+    share the work; the map always comes from ``seed``, so every shard (and a serial run) sees the same.
     """
     from datasets.synth.approach import ApproachConfig, ApproachJob, LandNetCalibration, run_approach
 
+    index, count = (int(v) for v in shard) if len(shard) == 2 else (-1, 0)
+    if not 0 <= index < count:
+        raise ConfigError(
+            f"shard={list(shard)}: want [i, n] with 0 <= i < n, e.g. [0, 2] in one process and [1, 2] in another"
+        )
     base = LandNetCalibration()
     s = width / base.width
     if abs(height - base.height * s) > 1.0:
@@ -279,13 +287,13 @@ def synthesize_approaches(
             w["size_m"] = tuple(float(v) for v in w["size_m"])
         wcfg = WorldConfig(ortho=ortho, **w)
     out = []
-    for k in range(int(approaches)):
+    for k in range(index, int(approaches), count):
         ir = bool(ir_every) and k % int(ir_every) == int(ir_every) - 1
         fog = bool(fog_every) and k % int(fog_every) == int(fog_every) - 1
         job = ApproachJob(
             str(Path(root) / f"approach_{k:03d}"), region=region, frames=int(frames), seed=int(seed) + k, ir=ir, fog=fog,
             calibration=calib, depth_format=None, world=wcfg, approach=ApproachConfig(start_ft=float(start_ft), align_ft=float(align_ft)),
-            maps=str(Path(root) / "maps"),
+            maps=str(Path(root) / "maps"), map_seed=int(seed),
         )  # fmt: skip
         out.append(run_approach(job))
         if log:

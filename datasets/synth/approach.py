@@ -185,6 +185,7 @@ class ApproachJob:
     approach: ApproachConfig = field(default_factory=ApproachConfig)
     calibration: LandNetCalibration = field(default_factory=LandNetCalibration)
     world: Any = None  # WorldConfig for generating the map when missing
+    map_seed: int | None = None  # seed of a missing map (default: seed); a set of approaches shares one
     ranges: ConditionRanges = field(default_factory=ConditionRanges)
     depth_format: str | None = "png16"
 
@@ -206,7 +207,8 @@ def run_approach(job: ApproachJob) -> Path:
     maps = Path(job.maps) if job.maps else out.parent / "maps"
     folder = maps / job.region
     if not (folder / "world.json").is_file():
-        save_region(generate_region(job.region, job.seed, job.world or WorldConfig()), folder)
+        map_seed = job.seed if job.map_seed is None else job.map_seed
+        save_region(generate_region(job.region, map_seed, job.world or WorldConfig()), folder)
     saved = load_region(folder, night=False)
     runway = saved.runway()
     key = [int(job.seed), zlib.crc32(job.region.encode()), zlib.crc32(b"approach")]

@@ -8,8 +8,15 @@ import pytest
 import torch
 
 from datasets.landing.augment import LandingAugment
-from datasets.landing.dataset import IMAGE_MEAN, IMAGE_STD, LandingDataModule, LandingFrames
+from datasets.landing.dataset import (
+    IMAGE_MEAN,
+    IMAGE_STD,
+    LandingDataModule,
+    LandingFrames,
+    synthesize_approaches,
+)
 from datasets.landing.sequence import LandingSequence
+from tests.conftest import TINY_LANDING_SYNTH
 from uavloc.errors import ConfigError, DataError
 from uavloc.geometry import PinholeCamera, quat_to_matrix
 from uavloc.landing.pose import aircraft_T_rb, to_wgs84
@@ -178,3 +185,19 @@ def test_config_and_class_defaults_are_one_augmentation():
         got = cfg[field.name]
         assert (tuple(got) if isinstance(want, tuple) else got) == want, field.name
     assert default.geometry == "camera" and default.rotation_deg > 0 and default.pan_tilt_deg > 0
+
+
+def test_a_shard_renders_its_approaches_exactly_as_the_serial_run(tiny_landing_root, tmp_path):
+    root = tmp_path / "shard"
+    written = synthesize_approaches(str(root), shard=(1, 2), **TINY_LANDING_SYNTH)
+    assert [p.name for p in written] == ["approach_001"]
+    assert sorted(p.name for p in root.glob("approach_*")) == ["approach_001"]
+    # The map comes from the base seed, not from the first approach this shard renders.
+    serial_map = tiny_landing_root / "maps" / "airfield_temperate" / "world.json"
+    assert (root / "maps" / "airfield_temperate" / "world.json").read_bytes() == serial_map.read_bytes()
+    for name in ("poses.csv", "images/00003.png"):
+        assert (root / "approach_001" / name).read_bytes() == (
+            tiny_landing_root / "approach_001" / name
+        ).read_bytes()
+    with pytest.raises(ConfigError, match=r"shard=\[2, 2\]"):
+        synthesize_approaches(str(root), shard=(2, 2), **TINY_LANDING_SYNTH)
