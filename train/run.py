@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import pytorch_lightning as pl
+from hydra.errors import InstantiationException
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf, open_dict
 
@@ -30,6 +31,24 @@ def run_cli(job: Callable[[DictConfig], Any], cfg: DictConfig) -> Any:
     except UavlocError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
+    except InstantiationException as exc:
+        cause = user_error_behind(exc)
+        if cause is None:
+            raise
+        print(f"error: {cause}", file=sys.stderr)
+        sys.exit(2)
+
+
+def user_error_behind(exc: BaseException) -> UavlocError | None:
+    """The ``UavlocError`` a constructor raised under Hydra's ``instantiate``, which wraps it (once
+    per nesting level) in an ``InstantiationException``; None when the cause is something else."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, UavlocError):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def is_child_rank() -> bool:

@@ -99,6 +99,10 @@ def test_warmup_cosine_replaces_a_task_s_own_schedule(experiment, tmp_path, requ
             "set trainer.max_epochs or trainer.max_steps",
         ),
         (["experiment=segmap_synth", "model.scheduler=eta_min:0.00001"], "model.scheduler='eta_min:0.00001'"),
+        (
+            ["experiment=segmap_synth", "data.split=nope"],
+            "data.split=nope: choose one of",
+        ),  # raised under instantiate
         ([], "no experiment chosen"),
     ],
 )
