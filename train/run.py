@@ -28,10 +28,7 @@ def run_cli(job: Callable[[DictConfig], Any], cfg: DictConfig) -> Any:
     """Run ``job``; a user-facing error prints one line and exits with status 2 (no traceback)."""
     try:
         return job(cfg)
-    except UavlocError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(2)
-    except InstantiationException as exc:
+    except (UavlocError, InstantiationException) as exc:
         cause = user_error_behind(exc)
         if cause is None:
             raise
@@ -39,16 +36,12 @@ def run_cli(job: Callable[[DictConfig], Any], cfg: DictConfig) -> Any:
         sys.exit(2)
 
 
-def user_error_behind(exc: BaseException) -> UavlocError | None:
-    """The ``UavlocError`` a constructor raised under Hydra's ``instantiate``, which wraps it (once
-    per nesting level) in an ``InstantiationException``; None when the cause is something else."""
-    seen: set[int] = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, UavlocError):
-            return exc
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return None
+def user_error_behind(exc: BaseException | None) -> UavlocError | None:
+    """``exc`` itself when it is a ``UavlocError``, or the one a constructor raised under Hydra's
+    ``instantiate`` (wrapped ``from`` it once per nesting level); None when the cause is something else."""
+    while exc is not None and not isinstance(exc, UavlocError):
+        exc = exc.__cause__
+    return exc
 
 
 def is_child_rank() -> bool:
