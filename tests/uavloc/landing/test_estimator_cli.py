@@ -62,6 +62,78 @@ def test_cli_prints_writes_and_scores(tiny_model, tmp_path, capsys):
     assert rows[0] == "name,lat,lon,alt,roll,pitch,yaw,height_ft" and len(rows) == len(seq) + 1
 
 
+def test_a_video_is_read_a_batch_at_a_time(tiny_model, tmp_path, capsys, monkeypatch):
+    """An mp4 of the frames gives the same poses as the image folder; frames are drawn only as needed."""
+    import cv2
+
+    from uavloc.landing import cli as landing_cli
+
+    path, dm = tiny_model
+    seq = dm.dataset("test").seqs[0]
+    calib = str(seq.folder / "calibration.json")
+    images = sorted((seq.folder / "images").iterdir())
+    video = tmp_path / "approach.avi"  # MJPG at top quality: lossy, so poses agree to a tolerance only
+    h, w = cv2.imread(str(images[0])).shape[:2]
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (w, h))
+    for f in images:
+        writer.write(cv2.imread(str(f)))
+    writer.release()
+
+    drawn, largest = [0], [0]
+    real_frames, real_chunks = landing_cli.iter_frames, landing_cli.chunks
+
+    def counting_frames(inputs):
+        for item in real_frames(inputs):
+            drawn[0] += 1
+            yield item
+
+    def watched_chunks(items, size):
+        for chunk in real_chunks(items, size):
+            largest[0] = max(largest[0], drawn[0])  # frames read when a batch is run
+            yield chunk
+            assert drawn[0] == largest[0]  # nothing read ahead while the batch runs
+
+    monkeypatch.setattr(landing_cli, "iter_frames", counting_frames)
+    monkeypatch.setattr(landing_cli, "chunks", watched_chunks)
+    a, b = tmp_path / "video.csv", tmp_path / "folder.csv"
+    assert main(["landing", "--model", str(path), "--calib", calib, str(video), "--out", str(a), "--batch-size", "2", "--quiet"]) == 0  # fmt: skip
+    assert drawn[0] == len(images) > 2
+    assert main(["landing", "--model", str(path), "--calib", calib, str(seq.folder / "images"), "--out", str(b), "--quiet"]) == 0  # fmt: skip
+    capsys.readouterr()
+    rows_a = [r.split(",") for r in a.read_text().splitlines()[1:]]
+    rows_b = [r.split(",") for r in b.read_text().splitlines()[1:]]
+    assert [r[0] for r in rows_a] == [f"approach:{k}" for k in range(1, len(images) + 1)]
+    va = np.array([[float(x) for x in r[1:]] for r in rows_a])
+    vb = np.array([[float(x) for x in r[1:]] for r in rows_b])
+    assert va.shape == vb.shape and np.all(np.isfinite(va))
+    assert np.allclose(va, vb, rtol=0, atol=5.0)  # metres/degrees of an untrained net on JPEG-coded frames
+
+
+def test_truth_of_other_frames_is_refused(tiny_model, tmp_path, capsys):
+    path, dm = tiny_model
+    seq = dm.dataset("test").seqs[0]
+    truth = seq.folder / "poses.csv"
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(truth.read_text().splitlines()[:-1]) + "\n")
+    argv = [
+        "landing",
+        "--model",
+        str(path),
+        "--calib",
+        str(seq.folder / "calibration.json"),
+        str(seq.folder / "images"),
+    ]
+    assert main([*argv, "--truth", str(short), "--quiet"]) == 2
+    assert f"rows for {len(seq)} frames" in capsys.readouterr().err
+    bad = tmp_path / "bad.csv"
+    bad.write_text("name,lat,lon\nx,1,2\n")
+    assert main([*argv, "--truth", str(bad)]) == 2
+    err = capsys.readouterr()
+    assert (
+        "needs columns lat,lon,alt,roll,pitch,yaw" in err.err and "0000" not in err.out
+    )  # checked before any frame
+
+
 def test_errors_are_one_line(tiny_model, tmp_path, capsys):
     path, dm = tiny_model
     seq = dm.dataset("test").seqs[0]
@@ -69,7 +141,7 @@ def test_errors_are_one_line(tiny_model, tmp_path, capsys):
     bad = tmp_path / "broken.png"
     bad.write_bytes(b"not a png")
     assert main(["landing", "--model", str(path), "--calib", str(calib), str(bad)]) == 2
-    assert "broken.png: unreadable image" in capsys.readouterr().err
+    assert "broken.png: not a readable image" in capsys.readouterr().err
     assert main(["land", "--model", str(path), "--calib", str(tmp_path / "none.json"), str(bad)]) == 2
     assert "none.json: no such calibration file" in capsys.readouterr().err
     wrong = json.loads(calib.read_text())
