@@ -58,14 +58,19 @@ def _frames(args):
             for n, t, T in zip(names, stamps, T_wc)
         ][:: max(args.every, 1)]
     elif args.rgb and args.depth and args.intrinsics:
-        intr = read_intrinsics(args.intrinsics)
         T = np.eye(4)
         if args.pose:
-            v = np.array([float(x) for x in args.pose.split(",")])
-            if v.shape != (7,):
-                raise InputError(f"--pose {args.pose}: give x,y,z,qw,qx,qy,qz (7 numbers)")
+            try:
+                v = np.array([float(x) for x in args.pose.split(",")])
+            except ValueError:
+                v = np.full(0, np.nan)
+            if v.shape != (7,) or not np.all(np.isfinite(v)) or np.linalg.norm(v[3:]) < 1e-9:
+                raise InputError(
+                    f"--pose {args.pose}: give x,y,z,qw,qx,qy,qz (7 finite numbers, a non-zero quaternion)"
+                )
             T[:3, :3] = quat_to_matrix(v[3:] / np.linalg.norm(v[3:]))
             T[:3, 3] = v[:3]
+        intr = read_intrinsics(args.intrinsics)
         frames = [(Path(args.rgb).stem, 0.0, Path(args.rgb), Path(args.depth), T)]
     else:
         raise InputError("pass --sequence <folder>, or --rgb, --depth and --intrinsics for one frame")
