@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uavloc.cli_args import parse_pose7
 from uavloc.errors import InputError
 from uavloc.io_atomic import write_json_atomic
 
@@ -60,16 +61,9 @@ def _frames(args):
     elif args.rgb and args.depth and args.intrinsics:
         T = np.eye(4)
         if args.pose:
-            try:
-                v = np.array([float(x) for x in args.pose.split(",")])
-            except ValueError:
-                v = np.full(0, np.nan)
-            if v.shape != (7,) or not np.all(np.isfinite(v)) or np.linalg.norm(v[3:]) < 1e-9:
-                raise InputError(
-                    f"--pose {args.pose}: give x,y,z,qw,qx,qy,qz (7 finite numbers, a non-zero quaternion)"
-                )
-            T[:3, :3] = quat_to_matrix(v[3:] / np.linalg.norm(v[3:]))
-            T[:3, 3] = v[:3]
+            position, quaternion = parse_pose7(args.pose, "--pose")
+            T[:3, :3] = quat_to_matrix(quaternion)
+            T[:3, 3] = position
         intr = read_intrinsics(args.intrinsics)
         frames = [(Path(args.rgb).stem, 0.0, Path(args.rgb), Path(args.depth), T)]
     else:

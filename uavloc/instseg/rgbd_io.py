@@ -105,6 +105,10 @@ def read_poses(path: str | os.PathLike) -> tuple[np.ndarray, list[str], np.ndarr
         raise DataError(f"{path}: non-numeric pose value ({exc}); fix the file") from None
     if values.ndim != 2 or values.shape[1:] != (8,):
         raise DataError(f"{path}: every row needs 9 fields ({POSES_HEADER}); fix the file")
+    bad = ~np.all(np.isfinite(values), axis=1) | (np.linalg.norm(values[:, 4:8], axis=1) < 1e-9)
+    if np.any(bad):
+        row = int(np.argmax(bad)) + 2
+        raise DataError(f"{path}: line {row} has a NaN/inf value or a zero quaternion; fix or drop that pose")
     T = np.tile(np.eye(4), (len(rows), 1, 1))
     T[:, :3, :3] = quat_to_matrix(values[:, 4:8] / np.linalg.norm(values[:, 4:8], axis=1, keepdims=True))
     T[:, :3, 3] = values[:, 1:4]

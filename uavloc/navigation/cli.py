@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uavloc.cli_args import parse_pose7
 from uavloc.errors import InputError
 
 __all__ = ["add_parser"]
@@ -179,6 +180,9 @@ def run_navigate(args: argparse.Namespace) -> int:
     from .pipeline import Navigator, run_navigation
 
     cfg = load_navigation_config(args.config, parse_overrides(args.set))
+    init = parse_pose7(args.init, "--init") if args.init and not args.groundtruth else None
+    if init is None and not args.groundtruth:
+        raise InputError("no initial state: pass --groundtruth gt.csv or --init x,y,z,qw,qx,qy,qz")
     gmap = SegmentMap.load(args.map)
     if args.realtime and not (args.frames and args.segmenter and args.descriptor):
         raise InputError("--realtime runs the front end live: pass --frames, --segmenter and --descriptor")
@@ -212,13 +216,8 @@ def run_navigate(args: argparse.Namespace) -> int:
     if gt is not None:
         p0, q0 = gt.p[0], gt.q[0]
         v0 = gt.v[0] if np.all(np.isfinite(gt.v[0])) else np.zeros(3)
-    elif args.init:
-        vals = [float(x) for x in args.init.split(",")]
-        if len(vals) != 7:
-            raise InputError(f"--init {args.init!r}: give 7 numbers x,y,z,qw,qx,qy,qz")
-        p0, q0, v0 = np.array(vals[:3]), np.array(vals[3:]), np.zeros(3)
     else:
-        raise InputError("no initial state: pass --groundtruth gt.csv or --init x,y,z,qw,qx,qy,qz")
+        (p0, q0), v0 = init, np.zeros(3)
     nav.initialize(0.0, p0, v0, q0)
     if args.realtime:
         from .realtime import run_realtime

@@ -33,6 +33,11 @@ def test_poses_round_trip(tmp_path):
     (tmp_path / "bad.csv").write_text("t,x\n1,2\n")
     with pytest.raises(DataError, match="first line"):
         read_poses(tmp_path / "bad.csv")
+    good = (tmp_path / "poses.csv").read_text().splitlines()
+    for broken in ("0.1,000001,1,2,nan,1,0,0,0", "0.1,000001,1,2,3,0,0,0,0"):
+        (tmp_path / "nan.csv").write_text("\n".join([*good[:2], broken, *good[3:]]) + "\n")
+        with pytest.raises(DataError, match="line 3 has a NaN/inf value or a zero quaternion"):
+            read_poses(tmp_path / "nan.csv")
 
 
 def test_intrinsics_and_depth(tmp_path, shared_data):

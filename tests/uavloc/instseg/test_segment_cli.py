@@ -90,7 +90,7 @@ def test_wrong_family_and_missing_inputs(tmp_path, capsys):
            "--out", str(tmp_path / "o")]  # fmt: skip
     for pose in ("1,2,3,1,0,0", "1,2,x,1,0,0,0", "1,2,3,nan,0,0,0", "1,2,3,0,0,0,0"):
         assert main([*one, "--pose", pose]) == 2, pose  # before any file is read or the model is loaded
-        assert f"--pose {pose}: give x,y,z,qw,qx,qy,qz" in capsys.readouterr().err
+        assert f"--pose {pose!r}: give x,y,z,qw,qx,qy,qz" in capsys.readouterr().err
 
 
 def test_threshold_below_the_graphs_is_refused(tmp_path):

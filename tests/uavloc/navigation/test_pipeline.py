@@ -177,9 +177,15 @@ def test_cli_build_map_and_navigate(tmp_path, flight, capsys):
     assert (out / "trajectory.csv").read_text().startswith("#timestamp")
     lines = (out / "diagnostics.csv").read_text().splitlines()
     assert len(lines) == len(flight.frames) + 1 and lines[0].startswith("t,n_segments")
-    assert main(["navigate", "--map", str(tmp_path / "nope.npz"), "--imu", str(tmp_path / "imu0"),
-                 "--segments", str(tmp_path / "frames.npz"), "--out", str(out)]) == 2  # fmt: skip
+    no_map = ["navigate", "--map", str(tmp_path / "nope.npz"), "--imu", str(tmp_path / "imu0"),
+              "--segments", str(tmp_path / "frames.npz"), "--out", str(out)]  # fmt: skip
+    assert main([*no_map, "--init", "0,0,0,1,0,0,0"]) == 2
     assert "build-map" in capsys.readouterr().err
+    assert main(no_map) == 2  # no initial state: refused before the map is read
+    assert "no initial state" in capsys.readouterr().err
+    for init in ("0,0,0,1,0,0", "0,0,x,1,0,0,0", "0,0,0,inf,0,0,0", "0,0,0,0,0,0,0"):
+        assert main([*no_map, "--init", init]) == 2
+        assert f"--init {init!r}: give x,y,z,qw,qx,qy,qz" in capsys.readouterr().err
 
 
 def test_cli_build_map_describes_frames_without_segments(tmp_path, flight, monkeypatch):
