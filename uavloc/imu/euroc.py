@@ -187,7 +187,10 @@ def _yaml_number(text: str, key: str, path: Path) -> float:
     m = re.search(rf"^\s*{key}\s*:\s*([-+0-9.eE]+)", text, re.MULTILINE)
     if not m:
         raise DataError(f"{path}: no '{key}' entry; an EuRoC imu sensor.yaml has it")
-    return float(m.group(1))
+    try:
+        return float(m.group(1))
+    except ValueError:
+        raise DataError(f"{path}: '{key}: {m.group(1)}' is not a number; fix the sensor.yaml") from None
 
 
 def read_imu_sensor_yaml(path: str | os.PathLike) -> ImuSensorInfo:
@@ -201,9 +204,12 @@ def read_imu_sensor_yaml(path: str | os.PathLike) -> ImuSensorInfo:
     m = re.search(r"T_BS:.*?data:\s*\[([^\]]*)\]", text, re.DOTALL)
     T = np.eye(4)
     if m:
-        values = np.array([float(x) for x in m.group(1).replace("\n", " ").split(",") if x.strip()])
-        if values.size != 16:
-            raise DataError(f"{path}: T_BS has {values.size} values, expected 16")
+        try:
+            values = np.array([float(x) for x in m.group(1).replace("\n", " ").split(",") if x.strip()])
+        except ValueError as exc:
+            raise DataError(f"{path}: T_BS has a non-numeric value ({exc}); fix the sensor.yaml") from None
+        if values.size != 16 or not np.all(np.isfinite(values)):
+            raise DataError(f"{path}: T_BS has {values.size} values, expected 16 finite numbers")
         T = values.reshape(4, 4)
     return ImuSensorInfo(
         T_BS=T,

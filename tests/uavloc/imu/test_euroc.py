@@ -60,3 +60,17 @@ def test_bad_files(tmp_path):
     bad.write_text("#h\n2,0,0,0,0,0,9.8\n1,0,0,0,0,0,9.8\n")
     with pytest.raises(DataError, match="increase"):
         read_euroc_imu(bad)
+
+
+def test_bad_sensor_yaml(tmp_path, mav0):
+    """A corrupt number in the real sensor.yaml is a one-line DataError naming the file."""
+    text = (mav0 / "imu0" / "sensor.yaml").read_text()
+    bad = tmp_path / "sensor.yaml"
+    bad.write_text(text.replace("0.0, 0.0, 0.0, 1.0", "0.0, 0.0, zero, 1.0", 1))
+    assert bad.read_text() != text
+    with pytest.raises(DataError, match="T_BS has a non-numeric value"):
+        read_imu_sensor_yaml(bad)
+    bad.write_text(text.replace("rate_hz: 200", "rate_hz: 2.0.0", 1))
+    assert bad.read_text() != text
+    with pytest.raises(DataError, match="'rate_hz: 2.0.0' is not a number"):
+        read_imu_sensor_yaml(bad)
