@@ -59,9 +59,13 @@ def read_truth(path: str) -> dict[str, np.ndarray]:
     if not rows or any(k not in rows[0] for k in fields):
         raise DataError(f"{path}: a landing poses.csv needs columns {','.join(fields)}")
     try:
-        return {k: np.array([float(r[k]) for r in rows]) for k in (*fields, "height_ft") if k in rows[0]}
+        truth = {k: np.array([float(r[k]) for r in rows]) for k in (*fields, "height_ft") if k in rows[0]}
     except (TypeError, ValueError) as exc:
         raise DataError(f"{path}: non-numeric or missing value ({exc})") from None
+    bad = ~np.all(np.isfinite(np.column_stack(list(truth.values()))), axis=1)
+    if np.any(bad):
+        raise DataError(f"{path}: line {int(np.argmax(bad)) + 2} has a NaN/inf pose; fix or drop that frame")
+    return truth
 
 
 def run_landing(args: argparse.Namespace) -> int:

@@ -129,9 +129,15 @@ def test_truth_of_other_frames_is_refused(tiny_model, tmp_path, capsys):
     bad.write_text("name,lat,lon\nx,1,2\n")
     assert main([*argv, "--truth", str(bad)]) == 2
     err = capsys.readouterr()
-    assert (
-        "needs columns lat,lon,alt,roll,pitch,yaw" in err.err and "0000" not in err.out
-    )  # checked before any frame
+    assert "needs columns lat,lon,alt,roll,pitch,yaw" in err.err
+    assert "0000" not in err.out  # checked before any frame is run
+    lines = truth.read_text().splitlines()
+    header = lines[0].split(",")
+    row = lines[2].split(",")
+    row[header.index("alt")] = "nan"
+    (tmp_path / "nan.csv").write_text("\n".join([*lines[:2], ",".join(row), *lines[3:]]) + "\n")
+    assert main([*argv, "--truth", str(tmp_path / "nan.csv")]) == 2
+    assert "nan.csv: line 3 has a NaN/inf pose" in capsys.readouterr().err
 
 
 def test_errors_are_one_line(tiny_model, tmp_path, capsys):
