@@ -51,6 +51,7 @@ from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 from models.export_api import ExportSpec
 from models.registry import register_model
 from models.roi_pool import GatherMergeRoIAlign
+from uavloc.errors import MissingFileError
 from uavloc.model_metadata import TensorSpec
 
 FAMILY = "maskrcnn"
@@ -126,7 +127,7 @@ def _load_partial(module: nn.Module, path: str | Path, prefix_candidates: Sequen
     """Load the tensors of a local state dict whose names and shapes match; returns how many."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: weights file not found; fix: pass a local .pth state dict or null")
+        raise MissingFileError(f"{path}: weights file not found; fix: pass a local .pth state dict or null")
     state = torch.load(path, map_location="cpu", weights_only=True)
     state = state.get("state_dict", state.get("model", state)) if isinstance(state, dict) else state
     own = module.state_dict()

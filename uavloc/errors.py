@@ -19,3 +19,7 @@ class ModelFileError(UavlocError):
 
 class ConfigError(UavlocError):
     """A configuration key or value is wrong."""
+
+
+class MissingFileError(DataError, FileNotFoundError):
+    """A file or folder is not there (still a ``FileNotFoundError`` for callers that catch that)."""

@@ -28,6 +28,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from uavloc.errors import MissingFileError
 from uavloc.segments.segmappy_io import SegmentSet, offsets_from_counts
 
 TUM_K = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]])
@@ -45,7 +46,7 @@ def read_depth_png(path: str | os.PathLike, depth_scale: float = TUM_DEPTH_SCALE
     """16-bit depth PNG -> float32 metres [H, W] (0 = no depth)."""
     raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if raw is None:
-        raise FileNotFoundError(f"{path}: cannot read the depth image; fix: check the path")
+        raise MissingFileError(f"{path}: cannot read the depth image; fix: check the path")
     if raw.dtype != np.uint16 or raw.ndim != 2:
         raise ValueError(
             f"{path}: expected a single-channel 16-bit PNG, got {raw.dtype} {raw.shape}; fix: pass a depth PNG"

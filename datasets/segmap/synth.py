@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from datasets.segmap.augment import random_plane_cut
+from uavloc.errors import MissingFileError
 from uavloc.io_atomic import atomic_text_file
 from uavloc.segments.eigen_features import EIGEN_FEATURE_NAMES, eigen_features
 from uavloc.segments.segmappy_io import (
@@ -482,7 +483,7 @@ def merge_segment_shards(dirs: list[str | Path], out: str | Path) -> Path:
     for d in dirs:
         m = read_manifest(d) if d.is_dir() else None
         if m is None:
-            raise FileNotFoundError(f"{d}: no manifest.json; fix: pass finished shard folders (shard_i_of_n)")
+            raise MissingFileError(f"{d}: no manifest.json; fix: pass finished shard folders (shard_i_of_n)")
         manifests.append(m)
     first = manifests[0]
     for d, m in zip(dirs, manifests):

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from uavloc.errors import InputError
+from uavloc.errors import InputError, MissingFileError
 from uavloc.io_atomic import atomic_text_file
 from uavloc.segments import extraction_kernels
 from uavloc.segments.segmappy_io import SegmentSet, make_manifest, offsets_from_counts, write_segment_set
@@ -381,7 +381,7 @@ def read_colours(folder: str | os.PathLike, seg: SegmentSet) -> np.ndarray:
     """Per-point colours [N, 3] uint8 of a folder written by `write_segments` (checked against ``seg``)."""
     path = Path(folder) / COLOURS_FILE
     if not path.is_file():
-        raise FileNotFoundError(path)
+        raise MissingFileError(f"{path}: missing; fix: write the folder with write_segments(..., colours)")
     table = np.loadtxt(path, dtype=np.int64, ndmin=2)
     if table.shape != (len(seg.points), 5):
         raise InputError(

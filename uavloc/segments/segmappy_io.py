@@ -26,6 +26,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from uavloc.errors import MissingFileError
 from uavloc.io_atomic import atomic_text_file
 
 
@@ -493,12 +494,12 @@ def read_segment_set(folder: str | os.PathLike, *, check_manifest: bool = True) 
     """
     folder = Path(folder)
     if not folder.is_dir():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"{folder}: segment folder not found; fix: pass the folder holding {SEGMENTS_FILE}"
         )
     seg_path = folder / SEGMENTS_FILE
     if not seg_path.is_file():
-        raise FileNotFoundError(f"{seg_path}: missing; fix: a segmappy folder needs {SEGMENTS_FILE}")
+        raise MissingFileError(f"{seg_path}: missing; fix: a segmappy folder needs {SEGMENTS_FILE}")
     manifest = read_manifest(folder) if check_manifest else None
     points, offsets, sid, did, extra = _read_segments(seg_path)
     label_ids = labels = np.zeros(0, dtype=np.int64)

@@ -149,6 +149,27 @@ def test_missing_folder_and_file(tmp_path):
     _one_line(e, SEGMENTS_FILE)
 
 
+def test_missing_folder_is_one_line_at_the_cli(tmp_path, capsys):
+    """A DataError too, so `uavloc describe` prints its message (it printed 'None: no such file')."""
+    from uavloc.cli import main
+    from uavloc.errors import DataError
+
+    with pytest.raises(DataError):
+        read_segment_set(tmp_path / "nope")
+    argv = [
+        "describe",
+        "--model",
+        "unused.onnx",
+        "--segments",
+        str(tmp_path / "nope"),
+        "--out",
+        str(tmp_path / "d.npz"),
+    ]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"error: {tmp_path / 'nope'}: segment folder not found" in err
+
+
 def test_malformed_row(tmp_path):
     folder = _write(tmp_path / "db", **{SEGMENTS_FILE: "1 0 1 2 3\n1 0 1 2\n"})
     with pytest.raises(ValueError) as e:
