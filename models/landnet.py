@@ -30,6 +30,7 @@ metres in the runway frame.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -291,7 +292,11 @@ class LandNet(PoseRegressorMixin, nn.Module):
         self.image_size = (int(image_size[0]), int(image_size[1]))
         h, w = self.image_size
         if h % (4 * patch_size) or w % (4 * patch_size) or h % 32 or w % 32:
-            raise ValueError(f"image_size {list(image_size)} must be multiples of 32 and of 4*patch_size")
+            step = math.lcm(32, 4 * patch_size)
+            raise ValueError(
+                f"image_size {list(image_size)} must be multiples of {step} (32 and 4*patch_size); "
+                f"fix: set data.image_size, e.g. [{max(step, h // step * step)}, {max(step, w // step * step)}]"
+            )
         if embed_dim % num_heads:
             raise ValueError(f"embed_dim {embed_dim} must be divisible by num_heads {num_heads}")
         if len(stage_blocks) != 4 or len(vit_depths) != 4:

@@ -17,6 +17,7 @@ from torch import nn
 from models.export_api import ExportSpec
 from models.registry import register_model
 from uavloc.model_metadata import TensorSpec
+from uavloc.segments.preprocess import CENTERS
 
 FAMILY = "segmap"
 
@@ -69,6 +70,8 @@ class SegMapNet(nn.Module):
         self.voxels = tuple(int(v) for v in voxels)
         if len(self.voxels) != 3 or any(v % 4 for v in self.voxels):
             raise ValueError(f"voxels must be 3 sizes divisible by 4 (two 2x pools), got {list(voxels)}")
+        if center not in CENTERS:
+            raise ValueError(f"center={center!r}: choose one of {', '.join(CENTERS)}")
         if len(conv_channels) != 3:
             raise ValueError(f"conv_channels must list 3 channel counts, got {list(conv_channels)}")
         self.n_classes = int(n_classes)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import re
 import shutil
 import sys
 from collections.abc import Callable
@@ -38,8 +39,18 @@ def run_cli(job: Callable[[DictConfig], Any], cfg: DictConfig) -> Any:
 
 def user_error_behind(exc: BaseException | None) -> UavlocError | None:
     """``exc`` itself when it is a ``UavlocError``, or the one a constructor raised under Hydra's
-    ``instantiate`` (wrapped ``from`` it once per nesting level); None when the cause is something else."""
+    ``instantiate`` (wrapped ``from`` it once per nesting level). A ``ValueError``/``KeyError`` that a
+    configured constructor raised (``backbone 'resnet999'``, an image size the net cannot take) becomes
+    a ``ConfigError`` naming the config node; None when the cause is something else, or when
+    ``HYDRA_FULL_ERROR=1`` asks for the traceback."""
+    node = None
     while exc is not None and not isinstance(exc, UavlocError):
+        if isinstance(exc, InstantiationException):
+            found = re.search(r"full_key: (\S+)", str(exc))
+            node = found.group(1) if found else node
+        elif isinstance(exc, (ValueError, KeyError)) and node and os.environ.get("HYDRA_FULL_ERROR") != "1":
+            message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+            return ConfigError(f"{node}: {message} (HYDRA_FULL_ERROR=1 for the traceback)")
         exc = exc.__cause__
     return exc
 

@@ -35,6 +35,10 @@ def test_outputs_and_registry():
     assert torch.allclose(out["quaternion"].norm(dim=-1), torch.ones(3), atol=1e-6)
     with pytest.raises(ValueError, match="divisible"):
         LandNet(**{**TINY_LANDNET_NET, "embed_dim": 15})
+    with pytest.raises(ValueError, match=r"multiples of 32 .* set data.image_size, e.g. \[64, 96\]"):
+        LandNet(**{**TINY_LANDNET_NET, "image_size": (65, 96)})
+    with pytest.raises(ValueError, match=r"multiples of 64 .* e.g. \[64, 128\]"):  # patch 16: tokens of 64 px
+        LandNet(**{**TINY_LANDNET_NET, "image_size": (96, 160), "patch_size": 16})
 
 
 def test_pre_ln_block_matches_its_equation():

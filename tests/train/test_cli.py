@@ -103,6 +103,10 @@ def test_warmup_cosine_replaces_a_task_s_own_schedule(experiment, tmp_path, requ
             ["experiment=segmap_synth", "data.split=nope"],
             "data.split=nope: choose one of",
         ),  # raised under instantiate
+        (
+            ["experiment=segmap_synth", "model.net.center=median"],
+            "model.net: center='median': choose one of mean, min_max, none",
+        ),  # a ValueError of a configured constructor
         ([], "no experiment chosen"),
     ],
 )

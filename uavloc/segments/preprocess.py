@@ -32,6 +32,9 @@ DEFAULT_VOXELS = (32, 32, 16)
 SEGMAPPY_MIN_EXTENT_M = (3.2, 3.2, 1.6)
 
 
+CENTERS = ("mean", "min_max", "none")  # how a segment is placed in its voxel grid
+
+
 def _check_batch(points: np.ndarray, seg_index: np.ndarray, n_segments: int | None):
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
@@ -149,7 +152,7 @@ def voxelize(
         raise ValueError(
             f"voxels {tuple(vox)} and min_extent_m {tuple(floor_m)} must be positive; fix: e.g. (32, 32, 16), 0.1"
         )
-    if center not in ("mean", "min_max", "none"):
+    if center not in CENTERS:
         raise ValueError(f"center must be 'mean', 'min_max' or 'none', got {center!r}; fix: pick one")
     if kernels.HAVE_NUMBA and len(points):
         points = np.ascontiguousarray(points)
