@@ -33,8 +33,19 @@ def run_cli(job: Callable[[DictConfig], Any], cfg: DictConfig) -> Any:
         cause = user_error_behind(exc)
         if cause is None:
             raise
-        print(f"error: {cause}", file=sys.stderr)
+        print(f"error: {one_line(cause)}", file=sys.stderr)
         sys.exit(2)
+
+
+def one_line(exc: BaseException) -> str:
+    """The message of ``exc``; for one re-raised from a DataLoader worker (torch puts the worker's
+    traceback into the message: ``Caught DataError in DataLoader worker ...``) its original last line."""
+    text = str(exc)
+    if "Original Traceback" not in text:
+        return text
+    last = text.rstrip().splitlines()[-1]
+    kind, _, message = last.partition(": ")
+    return message if message and kind.split(".")[-1] == type(exc).__name__ else last
 
 
 def user_error_behind(exc: BaseException | None) -> UavlocError | None:
