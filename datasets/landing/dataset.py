@@ -207,6 +207,12 @@ class LandingDataModule(GroupSplitDataModule):
         return self._splits
 
     def build_dataset(self, split: str) -> Dataset:
+        if not self.splits()[split]:
+            sizes = {k: len(v) for k, v in self.splits().items()}
+            raise ConfigError(
+                f"data.root={self.root}: no approach left for the {split} split (approaches per split: {sizes}); "
+                "add approaches, or change data.test_approaches / data.split_fractions"
+            )
         return LandingFrames(
             self.splits()[split],
             self.image_size,

@@ -200,7 +200,9 @@ class Sequence:
         path = self.image_path(self.names[i])
         bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
         if bgr is None:
-            raise DataError(f"{path}: unreadable image")
+            raise DataError(
+                f"{path}: unreadable image (missing or corrupt); replace the file or drop that frame"
+            )
         return np.ascontiguousarray(bgr[..., ::-1])
 
     def depth(self, i: int) -> np.ndarray:

@@ -69,6 +69,10 @@ def test_split_is_by_approach_and_fills_the_model(tiny_landing_root):
     assert item["image"].shape == (3, 64, 64) and item["position"].shape == (3,)
     with pytest.raises(ConfigError, match="test_approaches"):
         _module(tiny_landing_root, test_approaches=["nope"]).splits()
+    two_left = _module(tiny_landing_root, test_approaches=["approach_001"])  # 2 approaches: 2 train, 0 val
+    assert [len(v) for v in two_left.splits().values()] == [2, 0, 1]
+    with pytest.raises(ConfigError, match="no approach left for the val split .* 'val': 0"):
+        two_left.dataset("val")
 
 
 def test_missing_root_is_one_line(tmp_path):
