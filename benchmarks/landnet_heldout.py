@@ -1,7 +1,7 @@
 """Trained LandNet / PoseNet runs re-tested on a larger held-out set of approaches (Tables 3-4 + per approach).
 
 Three test approaches leave each comparison at the mercy of which three they are. This script takes
-finished runs (``logs/train/<run>``, e.g. from ``landnet_compare.py``), tests each one's best
+finished runs (``logs/train/<run>``, e.g. from ``landnet_compare.py``), tests each one's best (or ``--checkpoint last``)
 checkpoint with ``python -m train.eval`` (the real entry point) on every approach under ``--root``,
 and prints the overall and per-band tables plus each approach's ΔX and how many approaches each
 run wins against the first one. Render the held-out approaches once, in the training approaches'
@@ -49,13 +49,15 @@ def run_settings(run: Path) -> tuple[str, list[int]]:
     return str(experiment), [int(v) for v in size]
 
 
-def eval_command(run: Path, eval_name: str, root: Path, approaches: list[str]) -> list[str]:
+def eval_command(
+    run: Path, eval_name: str, root: Path, approaches: list[str], checkpoint: str = "best"
+) -> list[str]:
     experiment, (h, w) = run_settings(run)
-    best = run / "checkpoints" / "best.ckpt"
-    if not best.is_file():
-        raise SystemExit(f"{best}: missing; the run has not finished (or kept no best checkpoint)")
+    ckpt = run / "checkpoints" / f"{checkpoint}.ckpt"
+    if not ckpt.is_file():
+        raise SystemExit(f"{ckpt}: missing; the run has not finished (or kept no {checkpoint} checkpoint)")
     return [
-        sys.executable, "-m", "train.eval", f"experiment={experiment}", f"ckpt_path={best}", f"run_name={eval_name}",
+        sys.executable, "-m", "train.eval", f"experiment={experiment}", f"ckpt_path={ckpt}", f"run_name={eval_name}",
         f"data.root={root}", "data.synthesize_if_missing=false", f"data.test_approaches=[{','.join(approaches)}]",
         f"data.image_size=[{h},{w}]", "data.num_workers=1", "callbacks.progress_bar=null",
         "++trainer.enable_progress_bar=false", "+task_overrides.trajectory_plots=false",
@@ -71,6 +73,12 @@ def main() -> None:
     ap.add_argument("--tag", default="", help="eval runs are logs/eval/heldout<tag>_<run>")
     ap.add_argument("--parallel", type=int, default=2, help="evaluations at once (each single-threaded)")
     ap.add_argument("--collect-only", action="store_true", help="only tabulate finished evaluations")
+    ap.add_argument(
+        "--checkpoint",
+        choices=("best", "last"),
+        default="best",
+        help="which checkpoint of each run to test (best: lowest validation metric; last: end of the schedule)",
+    )
     args = ap.parse_args()
     root = args.root.resolve()
     approaches = sorted(p.name for p in root.glob("approach_*") if p.is_dir())
@@ -95,7 +103,7 @@ def main() -> None:
             procs = []
             for run, eval_name, _ in batch:
                 fh = open(logs / f"{eval_name}.log", "w")
-                cmd = eval_command(run, eval_name, root, approaches)
+                cmd = eval_command(run, eval_name, root, approaches, args.checkpoint)
                 procs.append(
                     (
                         eval_name,
@@ -134,7 +142,7 @@ def main() -> None:
                 )
     text = (
         f"# LandNet / PoseNet runs on {len(approaches)} held-out approaches\n\nMachine: {machine()}. Held-out "
-        f"approaches: {root} ({', '.join(approaches)}); each run's best checkpoint, tested with train.eval.\n\n"
+        f"approaches: {root} ({', '.join(approaches)}); each run's {args.checkpoint} checkpoint, tested with train.eval.\n\n"
         f"## Overall (Table 3 layout)\n\n{table3_markdown(overall)}\n"
         f"## By flight height (Table 4 layout)\n\n{table4_markdown(bands)}\n"
         f"## ΔX RMSE (m) per approach\n\n{format_table(['approach', *labels], rows)}\n\n"
