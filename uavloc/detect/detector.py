@@ -80,6 +80,12 @@ class Detector:
     ):
         from uavloc.model import load
 
+        if not 0.0 <= float(conf_threshold) < 1.0:
+            raise InputError(f"conf_threshold={conf_threshold}: must be in [0, 1) (e.g. 0.25)")
+        if not 0.0 < float(iou_threshold) <= 1.0:
+            raise InputError(f"iou_threshold={iou_threshold}: must be in (0, 1] (e.g. 0.6)")
+        if int(max_detections) < 1:
+            raise InputError(f"max_detections={max_detections}: must be >= 1")
         self.model = load(model_path, family=FAMILY, providers=providers, intra_op_threads=threads)
         pre = self.model.metadata.preprocessing
         self.stride = int(pre.get("stride", 32))

@@ -161,6 +161,13 @@ def test_bad_inputs_are_one_line_errors(tiny_yolo_onnx, tmp_path):
     bogus.write_bytes(b"not onnx")
     with pytest.raises(ModelFileError):
         Detector(bogus)
+    for bad, message in (
+        ({"conf_threshold": 25}, r"conf_threshold=25: must be in \[0, 1\)"),
+        ({"iou_threshold": 0.0}, r"iou_threshold=0.0: must be in \(0, 1\]"),
+        ({"max_detections": 0}, "max_detections=0: must be >= 1"),
+    ):
+        with pytest.raises(InputError, match=message):
+            Detector(path, **bad)
 
 
 def test_cli_writes_mot_and_an_annotated_video(tiny_yolo_onnx, tmp_path, shared_data):
