@@ -41,13 +41,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UavlocError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except (
-        FileNotFoundError
-    ) as exc:  # from open() and the like (a message without a file name is printed as is)
-        print(
-            f"error: {exc.filename}: no such file or folder" if exc.filename else f"error: {exc}",
-            file=sys.stderr,
-        )
+    except FileNotFoundError as exc:  # from open() and the like; one without a file name says it itself
+        detail = f"{exc.filename}: no such file or folder" if exc.filename else str(exc)
+        print(f"error: {detail}", file=sys.stderr)
         return 2
 
 

@@ -110,9 +110,8 @@ def run_landing(args: argparse.Namespace) -> int:
             raise InputError(
                 f"{args.truth}: {len(truth['lat'])} rows for {len(names)} frames; give the poses of exactly these frames"
             )
-        t = truth
-        T_gt = from_wgs84(est.runway, t["lat"], t["lon"], t["alt"], t["yaw"], t["pitch"], t["roll"])
-        height = t.get("height_ft", T_gt[:, 2, 3] / 0.3048)
+        T_gt = from_wgs84(est.runway, *(truth[k] for k in ("lat", "lon", "alt", "yaw", "pitch", "roll")))
+        height = truth.get("height_ft", T_gt[:, 2, 3] / 0.3048)
         print(
             table4_markdown(
                 {Path(args.model).stem: band_rmse(body_errors(np.concatenate(T_rb), T_gt), height)}
