@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 from uavloc.detect.types import Detections
-from uavloc.errors import DataError
+from uavloc.errors import DataError, MissingFileError
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
@@ -56,7 +56,11 @@ def iter_frames(
             raise DataError(f"{list(map(str, inputs))}: pass one video, or image files/folders (not both)")
         path = Path(inputs[0])
         if not path.is_file():
-            raise DataError(f"{path}: no such video file")
+            if path.suffix.lower() in VIDEO_SUFFIXES:
+                raise MissingFileError(f"{path}: no such video file")
+            raise MissingFileError(
+                f"{path}: no such file or folder; pass a video file, an image folder or image files"
+            )
         capture = cv2.VideoCapture(str(path))
         if not capture.isOpened():
             raise DataError(f"{path}: OpenCV cannot open it as a video; convert it to mp4 (H.264)")
