@@ -113,9 +113,10 @@ def _localize(args: argparse.Namespace) -> int:
     from uavloc.localization.report import flight_table
 
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
+    settings = _settings(args)  # checked before the model loads
     extractor = FeatureExtractor(args.model, intra_op_threads=args.threads)
     result = localize_sequence(
-        extractor, args.sequence, targets=args.targets, out=args.out, overlay=args.overlay, **_settings(args)
+        extractor, args.sequence, targets=args.targets, out=args.out, overlay=args.overlay, **settings
     )
     print(flight_table([result]))
     print(f"wrote {result.out}" + (f" and {args.overlay}" if args.overlay else ""))

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from uavloc.errors import UavlocError
+from uavloc.errors import InputError, UavlocError
 from uavloc.geometry import PinholeCamera
 from uavloc.localization.extractor import FeatureExtractor, Pyramid
 from uavloc.localization.localizer import FrameLocalizer, LocalizerConfig, PreparedReference
@@ -81,6 +81,31 @@ class FlightConfig:
     # threads taking frames in turn (0 = in the solving thread). On a CPU the query features are the
     # costliest per-frame stage, so two extract frames i and i+1 side by side while cores are free.
     query_workers: int = 2
+
+    def __post_init__(self) -> None:
+        """Refuse values the tracker cannot run with (it clamped ``lag`` and ``reference_every`` to 1 before)."""
+        checks = (
+            ("lag", "--lag", self.lag >= 1, ">= 1 (default 2)"),
+            (
+                "reference_every",
+                "--reference-every",
+                self.reference_every >= 1,
+                ">= 1 (1: render every frame)",
+            ),
+            ("queue_size", None, self.queue_size >= 1, ">= 1"),
+            ("lost_after", None, self.lost_after >= 1, ">= 1"),
+            ("query_workers", None, self.query_workers >= 0, ">= 0 (0: extract in the solving thread)"),
+            ("velocity_damping", None, 0.0 <= self.velocity_damping <= 1.0, "in [0, 1]"),
+        )
+        for name, flag, ok, rule in checks:
+            if not ok:
+                where = f" ({flag})" if flag else ""
+                raise InputError(f"FlightConfig.{name}={getattr(self, name)}{where}: must be {rule}")
+        for name in ("max_jump_m", "max_jump_deg", "init_gate_m", "init_gate_deg", "render_timeout_s",
+                     "default_fps", "reference_max_shift_m", "reference_max_turn_deg"):  # fmt: skip
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise InputError(f"FlightConfig.{name}={value}: must be a finite number > 0")
 
 
 @dataclass
@@ -185,8 +210,7 @@ class FlightTracker:
     def run(self, frames: Iterable[Frame], T_init: np.ndarray, n_frames: int | None = None) -> list[FrameRow]:
         frames = list(frames)
         cfg = self.config
-        every = max(1, int(cfg.reference_every))
-        lag = max(1, int(cfg.lag))
+        every, lag = int(cfg.reference_every), int(cfg.lag)
         # Scheduled references (frames 0, K, 2K, ...) render ahead, from the estimate K - 1 frames
         # further back, while the reused frames are solved; an early re-render (a rejection, a move)
         # is decided within the paper's lag. Every decision reads estimates at fixed frame offsets
@@ -384,7 +408,7 @@ class FlightTracker:
     ) -> bool:
         """Whether the last reference may serve frame ``index`` instead of a new render."""
         cfg = self.config
-        if index - last.index >= max(1, int(cfg.reference_every)) or (snap is not None and not snap[1]):
+        if index - last.index >= int(cfg.reference_every) or (snap is not None and not snap[1]):
             return False  # too old, or the frame the prediction comes from was rejected
         near = prior_gate(last.T_ref, cfg.reference_max_shift_m, cfg.reference_max_turn_deg)
         return bool(near(T_pred[None])[0])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 
@@ -237,6 +238,32 @@ def test_bad_initial_pose_is_a_one_line_error(bad, flight):
     T = np.full((4, 4), np.nan) if bad == "nan" else np.eye(3)
     with pytest.raises(InputError, match="T_init must be a finite 4x4 pose"):
         initial_pose(None, 0, 0, 0, T_init=T)
+
+
+@pytest.mark.parametrize(
+    "field, value, says",
+    [("lag", 0, "FlightConfig.lag=0 (--lag): must be >= 1"),
+     ("reference_every", 0, "(--reference-every): must be >= 1"),
+     ("velocity_damping", 1.5, "velocity_damping=1.5: must be in [0, 1]"),
+     ("max_jump_m", float("nan"), "max_jump_m=nan: must be a finite number > 0"),
+     ("query_workers", -1, "query_workers=-1: must be >= 0")],
+)  # fmt: skip
+def test_flight_settings_the_tracker_cannot_run_with_are_refused(field, value, says):
+    from uavloc.errors import InputError
+
+    with pytest.raises(InputError, match=re.escape(says)):
+        FlightConfig(**{field: value})
+
+
+def test_localize_refuses_a_zero_lag_before_loading_the_model(tmp_path):
+    from tests.conftest import run_module
+
+    result = run_module(
+        "uavloc", "localize", "--model", str(tmp_path / "missing.onnx"), "--sequence", str(tmp_path),
+        "--out", str(tmp_path / "out"), "--lag", "0",
+    )  # fmt: skip
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert "(--lag): must be >= 1" in result.stderr
 
 
 def test_overlay_video_has_one_frame_per_row(flight, terrain_scene, renderer, tmp_path):
