@@ -3,8 +3,8 @@
 Three test approaches leave each comparison at the mercy of which three they are. This script takes
 finished runs (``logs/train/<run>``, e.g. from ``landnet_compare.py``), tests each one's best (or ``--checkpoint last``)
 checkpoint with ``python -m train.eval`` (the real entry point) on every approach under ``--root``,
-and prints the overall and per-band tables plus each approach's ΔX and how many approaches each
-run wins against the first one. Render the held-out approaches once, in the training approaches'
+and prints the overall and per-band tables plus each approach's ΔX and, for every pair of runs, on how many
+approaches each one is lower. Render the held-out approaches once, in the training approaches'
 world (copy its ``maps`` folder so the map is the same) with seeds the training set did not use:
 
     mkdir -p data/synth/landing_heldout12_seed1000 && cp -r data/synth/landing36_seed0/maps data/synth/landing_heldout12_seed1000/
@@ -62,6 +62,21 @@ def eval_command(
         f"data.image_size=[{h},{w}]", "data.num_workers=1", "callbacks.progress_bar=null",
         "++trainer.enable_progress_bar=false", "+task_overrides.trajectory_plots=false",
     ]  # fmt: skip
+
+
+def win_counts(
+    per_approach: dict[str, dict[str, dict[str, float]]], labels: list[str], approaches: list[str], key: str
+) -> list[list[object]]:
+    """Rows of a label x label table: on how many common approaches the row has a lower ``key`` than the column."""
+    rows: list[list[object]] = []
+    for m in labels:
+        row: list[object] = [m]
+        for other in labels:
+            common = [a for a in approaches if a in per_approach[m] and a in per_approach[other]]
+            better = sum(per_approach[m][a][key] < per_approach[other][a][key] for a in common)
+            row.append("-" if m == other else f"{better}/{len(common)}")
+        rows.append(row)
+    return rows
 
 
 def main() -> None:
@@ -132,14 +147,14 @@ def main() -> None:
     rows = [[a] + [per_approach[m].get(a, {}).get("dx_m", float("nan")) for m in labels] for a in approaches]
     wins = []
     if len(labels) > 1:
-        first = labels[0]
-        for m in labels[1:]:
-            common = [a for a in approaches if a in per_approach[m] and a in per_approach[first]]
-            for key in ("dx_m", "dy_m", "dz_m", "dyaw_deg"):
-                better = sum(per_approach[m][a][key] < per_approach[first][a][key] for a in common)
-                wins.append(
-                    f"- {m} has a lower {key} RMSE than {first} on {better} of {len(common)} approaches"
-                )
+        for key in ("dx_m", "dy_m", "dz_m", "dyaw_deg"):
+            wins.append(
+                f"Approaches (of those both ran) where the row's {key} RMSE is lower than the column's:\n"
+            )
+            wins.append(
+                format_table(["row beats column", *labels], win_counts(per_approach, labels, approaches, key))
+            )
+            wins.append("")
     text = (
         f"# LandNet / PoseNet runs on {len(approaches)} held-out approaches\n\nMachine: {machine()}. Held-out "
         f"approaches: {root} ({', '.join(approaches)}); each run's {args.checkpoint} checkpoint, tested with train.eval.\n\n"
