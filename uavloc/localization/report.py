@@ -72,13 +72,18 @@ def evaluate_folder(
     **settings: Any,
 ) -> str:
     """Localise every sequence under ``root``; write per-sequence outputs, ``summary.json`` and ``results.md``."""
-    from uavloc.errors import DataError
+    from uavloc.errors import DataError, MissingFileError
     from uavloc.localization.extractor import FeatureExtractor
     from uavloc.localization.pipeline import localize_sequence
 
+    if not Path(root).is_dir():
+        raise MissingFileError(f"--root {root}: no such folder; pass a folder of sequences")
     folders = [f for f in find_sequences(root) if match is None or match in f.name]
     if not folders:
-        raise DataError(f"{root}: no sequences found (folders with a uavloc manifest.json)")
+        raise DataError(
+            f"{root}: no sequences found (folders with a uavloc manifest.json)"
+            + (f" whose name contains {match!r}" if match is not None else "")
+        )
     extractor = FeatureExtractor(model, intra_op_threads=threads)
     results, groups = [], {}
     for folder in folders:
