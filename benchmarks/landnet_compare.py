@@ -99,7 +99,8 @@ def lightning_duration(minutes: int) -> str:
 def command(experiment: str, args: argparse.Namespace) -> list[str]:
     h, w = args.image_size
     common = [
-        f"experiment={experiment}", f"run_name=bench{args.tag}_{experiment}", "overwrite=true",
+        f"experiment={experiment}", f"run_name=bench{args.tag}_{experiment}",
+        "ckpt_path=last" if args.resume else "overwrite=true",
         f"data.image_size=[{h},{w}]", f"data.batch_size={args.batch_size}", "data.num_workers=1",
         f"trainer.max_epochs={args.epochs}", f"++trainer.max_time={lightning_duration(args.max_minutes)}",
         "trainer.log_every_n_steps=10", "callbacks.progress_bar=null", "++trainer.enable_progress_bar=false", f"model.optimizer.lr={args.lr}",
@@ -133,6 +134,11 @@ def main() -> None:
     ap.add_argument("--posenet-backbone", default="resnet18")
     ap.add_argument("--parallel", type=int, default=1, help="runs at once (each single-threaded)")
     ap.add_argument("--collect-only", action="store_true", help="only tabulate finished runs")
+    ap.add_argument(
+        "--resume", action="store_true",
+        help="go on with the runs of this --tag from their last.ckpt (same arguments as the interrupted call); "
+        "max_time counts the earlier part too, the printed wall only this call's",
+    )  # fmt: skip
     ap.add_argument("--tag", default="", help="run names are bench<tag>_<experiment>")
     ap.add_argument(
         "--include", nargs="*", default=[], metavar="RUN=LABEL",
@@ -163,7 +169,7 @@ def main() -> None:
         while pending or running:
             while pending and len(running) < (1 if first else max(args.parallel, 1)):
                 e = pending.pop(0)
-                fh = open(logs / f"landnet_compare{args.tag}_{e}.log", "w")
+                fh = open(logs / f"landnet_compare{args.tag}_{e}.log", "a" if args.resume else "w")
                 running.append(
                     (
                         e,
@@ -205,7 +211,11 @@ def main() -> None:
         info.append(
             f"- {name}: {parameters_m(run):.1f} M parameters, last-epoch val rmse_position_m "
             f"{m.get('val/rmse_position_m', float('nan')):.1f}, {geometric_jitter(run)}{weight_ema(run)}"
-            + (f", wall {walls[e] / 60:.1f} min" if e in walls else "")
+            + (
+                f", wall {walls[e] / 60:.1f} min{' (resumed part)' if args.resume else ''}"
+                if e in walls
+                else ""
+            )
         )
     h, w = args.image_size
     own_settings = (
