@@ -13,6 +13,7 @@ world (copy its ``maps`` folder so the map is the same) with seeds the training 
     .venv/bin/python benchmarks/landnet_heldout.py --root data/synth/landing_heldout12_seed1000 --tag 12 \\
         bench36ap20cosnogeo_posenet_synth=PoseNet bench36ap20cosnogeo_landnet_synth=LandNet
 
+``--mean 'LandNet=LandNet s0,LandNet s1'`` adds a row of the mean RMSEs of those runs (one model's seeds).
 Output: logs/eval/heldout<tag>_<run>/ (metrics, landnet_results.json) and logs/benchmarks/landnet_heldout<tag>.md.
 """
 
@@ -30,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks._common import format_table, machine  # noqa: E402
 from benchmarks.landnet_compare import geometric_jitter, weight_ema  # noqa: E402
 from uavloc.io_atomic import write_text_atomic  # noqa: E402
-from uavloc.landing.metrics import table3_markdown, table4_markdown  # noqa: E402
+from uavloc.landing.metrics import COLUMNS, table3_markdown, table4_markdown  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -79,6 +80,38 @@ def win_counts(
     return rows
 
 
+def group_means(
+    results: dict[str, dict[str, float]], groups: dict[str, list[str]]
+) -> dict[str, dict[str, float]]:
+    """Per group, the plain mean of each RMSE over its member labels (e.g. one model's seeds).
+
+    Labels without results are left out of their group's mean, and the row is named with how many went in.
+    """
+    out: dict[str, dict[str, float]] = {}
+    for name, members in groups.items():
+        present = [results[m] for m in members if m in results]
+        if not present:
+            continue
+        keys = [k for k in COLUMNS if all(k in r for r in present)]
+        out[f"{name}, mean of {len(present)}"] = {k: sum(r[k] for r in present) / len(present) for k in keys}
+    return out
+
+
+def parse_groups(items: list[str], labels: list[str]) -> dict[str, list[str]]:
+    """``NAME=LABEL,LABEL,...`` items as a dict; every label must be one of the runs' labels."""
+    groups: dict[str, list[str]] = {}
+    for item in items:
+        name, sep, members = item.partition("=")
+        names = [m.strip() for m in members.split(",") if m.strip()]
+        if not sep or not name or not names:
+            raise SystemExit(f"--mean {item!r}: write NAME=LABEL,LABEL, e.g. 'LandNet=LandNet s0,LandNet s1'")
+        unknown = [m for m in names if m not in labels]
+        if unknown:
+            raise SystemExit(f"--mean {item!r}: {unknown} are not run labels (labels: {labels})")
+        groups[name] = names
+    return groups
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -94,6 +127,13 @@ def main() -> None:
         default="best",
         help="which checkpoint of each run to test (best: lowest validation metric; last: end of the schedule)",
     )
+    ap.add_argument(
+        "--mean",
+        action="append",
+        default=[],
+        metavar="NAME=LABEL,LABEL",
+        help="add a row with the mean RMSEs of these runs (e.g. one model's seeds); repeatable",
+    )
     args = ap.parse_args()
     root = args.root.resolve()
     approaches = sorted(p.name for p in root.glob("approach_*") if p.is_dir())
@@ -108,6 +148,7 @@ def main() -> None:
         if not run.is_dir():
             raise SystemExit(f"{run}: no such run folder")
         runs.append((run, f"heldout{args.tag}_{name}", label))
+    groups = parse_groups(args.mean, [label for _, _, label in runs])
     if not args.collect_only:
         env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
         logs = ROOT / "logs" / "benchmarks"
@@ -144,6 +185,11 @@ def main() -> None:
         )
         info.append(f"- {label}: `{run.name}`, {geometric_jitter(run)}{weight_ema(run)}")
     labels = list(per_approach)
+    overall.update(group_means(overall, groups))
+    for band in {b for per_band in bands.values() for b in per_band}:
+        with_band = {m: per_band[band] for m, per_band in bands.items() if band in per_band}
+        for mean_name, r in group_means(with_band, groups).items():
+            bands.setdefault(mean_name, {})[band] = r
     rows = [[a] + [per_approach[m].get(a, {}).get("dx_m", float("nan")) for m in labels] for a in approaches]
     wins = []
     if len(labels) > 1:
