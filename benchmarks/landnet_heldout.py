@@ -98,17 +98,30 @@ def group_means(
 
 
 def parse_groups(items: list[str], labels: list[str]) -> dict[str, list[str]]:
-    """``NAME=LABEL,LABEL,...`` items as a dict; every label must be one of the runs' labels."""
+    """``NAME=LABEL,LABEL,...`` items as a dict; every label must be one of the runs' labels.
+
+    Labels may hold commas themselves ("LandNet, 80 ep, seed 0"): the pieces between commas are joined
+    back into the longest run label they spell, from left to right.
+    """
     groups: dict[str, list[str]] = {}
     for item in items:
         name, sep, members = item.partition("=")
-        names = [m.strip() for m in members.split(",") if m.strip()]
-        if not sep or not name or not names:
+        pieces = members.split(",")
+        if not sep or not name.strip() or not members.strip():
             raise SystemExit(f"--mean {item!r}: write NAME=LABEL,LABEL, e.g. 'LandNet=LandNet s0,LandNet s1'")
-        unknown = [m for m in names if m not in labels]
-        if unknown:
-            raise SystemExit(f"--mean {item!r}: {unknown} are not run labels (labels: {labels})")
-        groups[name] = names
+        names, i = [], 0
+        while i < len(pieces):
+            for j in range(len(pieces), i, -1):
+                candidate = ",".join(pieces[i:j]).strip()
+                if candidate in labels:
+                    names.append(candidate)
+                    i = j
+                    break
+            else:
+                raise SystemExit(
+                    f"--mean {item!r}: {pieces[i].strip()!r} is not a run label (labels: {labels})"
+                )
+        groups[name.strip()] = names
     return groups
 
 

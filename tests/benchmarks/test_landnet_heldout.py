@@ -29,10 +29,18 @@ def test_group_means_match_numpy_and_skip_missing_members():
 def test_parse_groups_names_a_wrong_label_or_form():
     labels = ["LandNet s0", "LandNet s1"]
     assert parse_groups(["LandNet=LandNet s0, LandNet s1"], labels) == {"LandNet": labels}
-    with pytest.raises(SystemExit, match="not run labels"):
+    with pytest.raises(SystemExit, match="'LandNet s9' is not a run label"):
         parse_groups(["LandNet=LandNet s0,LandNet s9"], labels)
     with pytest.raises(SystemExit, match="write NAME=LABEL"):
         parse_groups(["LandNet"], labels)
+
+
+def test_parse_groups_takes_labels_that_hold_commas():
+    labels = ["LandNet, seed 0", "LandNet, seed 0, last", "LandNet, seed 1, last"]
+    groups = parse_groups(
+        ["last=LandNet, seed 0, last,LandNet, seed 1, last", "best=LandNet, seed 0"], labels
+    )
+    assert groups == {"last": ["LandNet, seed 0, last", "LandNet, seed 1, last"], "best": ["LandNet, seed 0"]}
 
 
 def test_win_counts_count_lower_values_on_common_approaches():
