@@ -45,6 +45,9 @@ augment:
 runway: null
 # Approach folder names for the test split (the others split train/val); null = seeded split.
 test_approaches: null
+# With test_approaches: the share of the other approaches held for validation (seeded by split_seed).
+val_fraction: 0.15
+# Without test_approaches: train/val/test shares of all approaches.
 split_fractions: [0.6667, 0.0833, 0.25]
 split_seed: 0
 split: test

@@ -143,6 +143,7 @@ class LandingDataModule(GroupSplitDataModule):
         augment: Mapping[str, Any] | None = None,
         runway: Mapping[str, Any] | None = None,
         test_approaches: Sequence[str] | None = None,
+        val_fraction: float = 0.15,
         synthesize_if_missing: bool = False,
         synth: Mapping[str, Any] | None = None,
         **kw: Any,
@@ -162,6 +163,12 @@ class LandingDataModule(GroupSplitDataModule):
         )
         self.runway = dict(runway) if runway else None
         self.test_approaches = list(test_approaches) if test_approaches else None
+        self.val_fraction = float(val_fraction)
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise ConfigError(
+                f"data.val_fraction={val_fraction}: give the share of the non-test approaches held for "
+                "validation, in [0, 1) (default 0.15)"
+            )
         self.synthesize_if_missing = bool(synthesize_if_missing)
         self.synth = dict(synth or {})
         self._splits: dict[str, list[Path]] | None = None
@@ -194,7 +201,7 @@ class LandingDataModule(GroupSplitDataModule):
                     raise ConfigError(f"data.test_approaches: {unknown} not under {self.root} (have {names})")
                 rest = [n for n in names if n not in self.test_approaches]
                 sp = (
-                    split_groups(rest, (0.85, 0.15, 0.0), self.split_seed)
+                    split_groups(rest, (1.0 - self.val_fraction, self.val_fraction, 0.0), self.split_seed)
                     if len(rest) >= 2
                     else {"train": np.array(rest), "val": np.array([])}
                 )
@@ -211,7 +218,8 @@ class LandingDataModule(GroupSplitDataModule):
             sizes = {k: len(v) for k, v in self.splits().items()}
             raise ConfigError(
                 f"data.root={self.root}: no approach left for the {split} split (approaches per split: {sizes}); "
-                "add approaches, or change data.test_approaches / data.split_fractions"
+                "add approaches, or change data.test_approaches / data.split_fractions "
+                "(data.val_fraction when data.test_approaches is set)"
             )
         return LandingFrames(
             self.splits()[split],

@@ -73,6 +73,11 @@ def test_split_is_by_approach_and_fills_the_model(tiny_landing_root):
     assert [len(v) for v in two_left.splits().values()] == [2, 0, 1]
     with pytest.raises(ConfigError, match="no approach left for the val split .* 'val': 0"):
         two_left.dataset("val")
+    half = _module(tiny_landing_root, test_approaches=["approach_001"], val_fraction=0.5)
+    assert [len(v) for v in half.splits().values()] == [1, 1, 1]
+    assert not {p.name for p in half.splits()["val"]} & {p.name for p in half.splits()["train"]}
+    with pytest.raises(ConfigError, match="data.val_fraction=1.0"):
+        _module(tiny_landing_root, val_fraction=1.0)
 
 
 def test_missing_root_is_one_line(tmp_path):
