@@ -198,11 +198,13 @@ def main() -> None:
         )
         info.append(f"- {label}: `{run.name}`, {geometric_jitter(run)}{weight_ema(run)}")
     labels = list(per_approach)
-    overall.update(group_means(overall, groups))
-    for band in {b for per_band in bands.values() for b in per_band}:
+    for band in {b for per_band in bands.values() for b in per_band}:  # "all" among them: the overall rows
         with_band = {m: per_band[band] for m, per_band in bands.items() if band in per_band}
         for mean_name, r in group_means(with_band, groups).items():
             bands.setdefault(mean_name, {})[band] = r
+    overall.update(
+        {m: per_band["all"] for m, per_band in bands.items() if m not in overall and "all" in per_band}
+    )
     rows = [[a] + [per_approach[m].get(a, {}).get("dx_m", float("nan")) for m in labels] for a in approaches]
     wins = []
     if len(labels) > 1:
