@@ -180,9 +180,20 @@ class ACFB(nn.Module):
         return torch.cat([x.mean((2, 3)), tmap.mean((2, 3))], dim=1)
 
 
-def mlp_head(c_in: int, hidden: int, c_out: int, dropout: float) -> nn.Sequential:
+# Hidden activations of the pose heads. ReLU is the paper's; with AdamW and weight decay most of its
+# hidden units can end up never active (docs/landnet.md "A second seed on 59 approaches": 254 of 256 in
+# the position head of one PoseNet run), which GELU / leaky ReLU cannot do.
+HEAD_ACTIVATIONS = {"relu": nn.ReLU, "gelu": nn.GELU, "leaky_relu": nn.LeakyReLU}
+
+
+def mlp_head(c_in: int, hidden: int, c_out: int, dropout: float, activation: str = "relu") -> nn.Sequential:
+    """Linear -> activation -> dropout -> linear; ``activation`` one of ``HEAD_ACTIVATIONS``."""
+    if activation not in HEAD_ACTIVATIONS:
+        raise ValueError(
+            f"head_activation {activation!r}: choose one of {', '.join(HEAD_ACTIVATIONS)} (model.net.head_activation)"
+        )
     return nn.Sequential(
-        nn.Linear(c_in, hidden), nn.ReLU(inplace=True), nn.Dropout(dropout), nn.Linear(hidden, c_out)
+        nn.Linear(c_in, hidden), HEAD_ACTIVATIONS[activation](), nn.Dropout(dropout), nn.Linear(hidden, c_out)
     )
 
 
@@ -282,6 +293,7 @@ class LandNet(PoseRegressorMixin, nn.Module):
         acfb: bool = True,
         fib_gate_init: float | None = None,
         head_hidden: int = 1024,
+        head_activation: str = "relu",
         dropout: float = 0.1,
         attn_dropout: float = 0.0,
         position_mean: Sequence[float] | None = None,
@@ -347,8 +359,8 @@ class LandNet(PoseRegressorMixin, nn.Module):
         )
         self.vit_norm = nn.LayerNorm(embed_dim)
         self.fusion = ACFB(outs[-1], embed_dim, attention=acfb)
-        self.position_head = mlp_head(self.fusion.out_dim, head_hidden, 3, dropout)
-        self.orientation_head = mlp_head(self.fusion.out_dim, head_hidden, 4, dropout)
+        self.position_head = mlp_head(self.fusion.out_dim, head_hidden, 3, dropout, head_activation)
+        self.orientation_head = mlp_head(self.fusion.out_dim, head_hidden, 4, dropout, head_activation)
         with torch.no_grad():  # start at the identity quaternion's neighbourhood, not at random
             self.orientation_head[-1].bias.copy_(torch.tensor([1.0, 0.0, 0.0, 0.0]))
         self._init_pose_buffers(position_mean, position_std)

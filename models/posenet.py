@@ -28,6 +28,7 @@ class PoseNet(PoseRegressorMixin, nn.Module):
         image_size: Sequence[int] = (224, 224),
         backbone: str = "resnet34",
         head_hidden: int = 1024,
+        head_activation: str = "relu",
         dropout: float = 0.1,
         position_mean: Sequence[float] | None = None,
         position_std: Sequence[float] | None = None,
@@ -43,8 +44,8 @@ class PoseNet(PoseRegressorMixin, nn.Module):
         features = resnet.fc.in_features
         resnet.fc = nn.Identity()
         self.backbone = resnet
-        self.position_head = mlp_head(features, head_hidden, 3, dropout)
-        self.orientation_head = mlp_head(features, head_hidden, 4, dropout)
+        self.position_head = mlp_head(features, head_hidden, 3, dropout, head_activation)
+        self.orientation_head = mlp_head(features, head_hidden, 4, dropout, head_activation)
         with torch.no_grad():
             self.orientation_head[-1].bias.copy_(torch.tensor([1.0, 0.0, 0.0, 0.0]))
         self._init_pose_buffers(position_mean, position_std)

@@ -25,6 +25,8 @@ net:
   # 0 in docs/landnet.md "A gated FIB": a little better position, worse angles; PoseNet still ahead.
   fib_gate_init: null
   head_hidden: 1024
+  # relu (the paper's), gelu or leaky_relu: the heads' hidden activation (models/landnet.py HEAD_ACTIVATIONS).
+  head_activation: relu
   dropout: 0.1
   attn_dropout: 0.0
   # Filled from the training split (runway-frame mean/std of the camera centre) and the data's runway.

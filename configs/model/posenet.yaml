@@ -6,6 +6,8 @@ net:
   # torchvision resnet18 / resnet34 / resnet50, random init (weights=None: nothing downloaded).
   backbone: resnet34
   head_hidden: 1024
+  # relu (the paper's), gelu or leaky_relu: the heads' hidden activation (models/landnet.py HEAD_ACTIVATIONS).
+  head_activation: relu
   dropout: 0.1
   position_mean: null
   position_std: null

@@ -120,6 +120,22 @@ def test_fib_gate_at_zero_starts_the_branches_apart_and_learns():
     assert torch.allclose(gated(x)["position"], plain(x)["position"], atol=1e-5)
 
 
+@pytest.mark.parametrize("activation", ["relu", "gelu", "leaky_relu"])
+def test_head_activation_keeps_a_gradient_below_zero_except_relu(activation):
+    net = _tiny(head_activation=activation)
+    first = net.position_head[0]
+    with torch.no_grad():  # every hidden unit of the position head pre-activated at -1
+        first.weight.zero_()
+        first.bias.fill_(-1.0)
+    net.eval()
+    out = net(torch.randn(2, 3, 64, 64))["position"].sum()
+    (g,) = torch.autograd.grad(out, [first.bias])
+    # ReLU: a unit below zero gets no gradient and stays dead; GELU (-0.083 at -1) and leaky ReLU do not.
+    assert (g.abs().sum() == 0) == (activation == "relu")
+    with pytest.raises(ValueError, match="model.net.head_activation"):
+        _tiny(head_activation="tanh")
+
+
 def test_table5_sizes_grow():
     sizes = [sum(p.numel() for p in LandNet(image_size=(64, 64), embed_dim=e, num_heads=h, head_hidden=32, stage_blocks=(1, 1, 1, 1)).parameters()) for e, h in ((384, 6), (576, 9), (768, 12))]  # fmt: skip
     assert sizes[0] < sizes[1] < sizes[2]

@@ -27,10 +27,10 @@ def test_backbone_is_a_random_init_resnet():
         PoseNet(backbone="vgg16")
 
 
-def test_export_parity(tmp_path):
+@pytest.mark.parametrize("activation", ["relu", "gelu"])
+def test_export_parity(tmp_path, activation):
     from export.onnx_export import export_onnx
 
-    _, meta = export_onnx(
-        PoseNet(image_size=(64, 64), backbone="resnet18", head_hidden=8), tmp_path / "p.onnx", dynamo=False
-    )
+    net = PoseNet(image_size=(64, 64), backbone="resnet18", head_hidden=8, head_activation=activation)
+    _, meta = export_onnx(net, tmp_path / "p.onnx", dynamo=False)
     assert meta.parity["passed"] and meta.preprocessing["architecture"]["name"] == "posenet"
