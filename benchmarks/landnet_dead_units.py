@@ -5,7 +5,9 @@ A question behind issue 10: a PoseNet run that sat at the mean position for ten 
 every frame. Behind a ReLU such a unit passes no gradient and cannot come back; behind GELU or leaky
 ReLU (``model.net.head_activation``) it still learns. This counts, per head, the units whose
 pre-activation (the first linear layer's output) is <= 0 on every one of ``--frames`` clean training
-frames, and the share of (frame, unit) pairs above zero:
+frames, and the share of (frame, unit) pairs above zero. ``--checkpoint init`` counts the same on the
+run's network as built before training (its model config, seeded with the run's seed), the reference
+for how many units a head starts with below zero:
 
     .venv/bin/python benchmarks/landnet_dead_units.py bench72ap38coscam_seed1_posenet_synth \\
         bench72ap38coscam_seed1_landnet_synth --checkpoint best
@@ -20,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import torch  # noqa: E402
+from hydra.utils import instantiate  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 from torch import nn  # noqa: E402
 
@@ -77,7 +80,7 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", help="finished LandNet / PoseNet runs under logs/train")
-    ap.add_argument("--checkpoint", choices=("best", "last"), default="best")
+    ap.add_argument("--checkpoint", choices=("best", "last", "init"), default="best")
     ap.add_argument("--frames", type=int, default=256)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
@@ -85,12 +88,16 @@ def main() -> None:
     rows = []
     for name in args.runs:
         run = ROOT / "logs" / "train" / name
-        path = run / "checkpoints" / f"{args.checkpoint}.ckpt"
+        path = run / "checkpoints" / ("best.ckpt" if args.checkpoint == "init" else f"{args.checkpoint}.ckpt")
         if not path.is_file() or not (run / ".hydra" / "config.yaml").is_file():
             raise SystemExit(
-                f"{run}: no checkpoints/{args.checkpoint}.ckpt or .hydra/config.yaml; pass a finished run"
+                f"{run}: no {path.relative_to(run)} or .hydra/config.yaml; pass a run of python -m train"
             )
-        task, _ = load_task(path)
+        task, ckpt = load_task(path)
+        if args.checkpoint == "init":
+            config = ckpt["uavloc"]["config"]
+            torch.manual_seed(int(config.get("seed", 0)))
+            task = instantiate(OmegaConf.create(config["model"]), _convert_="all")
         if not all(hasattr(task.net, head) for head in HEADS):
             raise SystemExit(
                 f"{path}: not a LandNet / PoseNet checkpoint (no position_head / orientation_head)"
