@@ -208,7 +208,10 @@ def test_loss_is_finite_without_targets_and_the_model_overfits_one_batch():
     assert torch.isfinite(empty) and empty > 0
     opt = torch.optim.AdamW(net.parameters(), lr=0.01)
     first = None
-    for _ in range(40):
+    # 80 steps: at 40 the lr-0.01 trajectory still swings, and whether the top anchor clears 0.3 there
+    # depended on the CPU's kernels (0.22 on one thread of an AMD EPYC, 0.81 on two); at 80 seeds 0-3
+    # give 0.81-0.98 with IoU 0.92-0.98 on one or two threads.
+    for _ in range(80):
         loss, parts = loss_fn(net, net(images), targets)
         opt.zero_grad()
         loss.backward()
@@ -216,7 +219,7 @@ def test_loss_is_finite_without_targets_and_the_model_overfits_one_batch():
         first = first if first is not None else float(loss.detach())
         assert parts["positives"] > 0
     assert float(loss.detach()) < 0.5 * first
-    with torch.no_grad():  # train-mode BN (batch statistics): running stats lag after 40 steps
+    with torch.no_grad():  # train-mode BN (batch statistics): running stats lag after 80 steps
         boxes, scores = net.predict(net(images))
     best = scores[0, :, 0].argmax()  # the most confident class-0 anchor sits on the target
     assert scores[0, best, 0] > 0.3 and box_iou(boxes[0, best][None], targets[:1, 2:]).item() > 0.5
