@@ -180,9 +180,9 @@ class ACFB(nn.Module):
         return torch.cat([x.mean((2, 3)), tmap.mean((2, 3))], dim=1)
 
 
-# Hidden activations of the pose heads. ReLU is the paper's; with AdamW and weight decay most of its
-# hidden units can end up never active (docs/landnet.md "A second seed on 59 approaches": 254 of 256 in
-# the position head of one PoseNet run), which GELU / leaky ReLU cannot do.
+# Hidden activations of the pose heads. ReLU is the paper's; most hidden units end up below zero on
+# every frame (docs/landnet.md "A second seed on 59 approaches": 254 of 256 in the position head of a
+# failed PoseNet run), and behind a ReLU they get no gradient again. Behind GELU / leaky ReLU they do.
 HEAD_ACTIVATIONS = {"relu": nn.ReLU, "gelu": nn.GELU, "leaky_relu": nn.LeakyReLU}
 
 
